@@ -1,0 +1,125 @@
+"""Option groups shared by the commands (geometry and physics, gait rules, run outputs).
+
+A group is a decorator that adds its options to a command's signature and hands the command the
+object they build instead: ``@physics_options`` gives ``geometry`` and ``params``; ``@rules_options``
+gives ``rules``. Commands then declare only their own options.
+"""
+
+import functools
+import inspect
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Callable, Optional
+
+import typer
+
+
+class DetachmentRule(str, Enum):
+    commanded = "commanded"
+    all = "all"
+
+
+class OutputFormat(str, Enum):
+    text = "text"
+    json = "json"
+
+
+def _option_group(options: dict[str, tuple], provides: tuple[str, ...], build: Callable[[dict], dict]):
+    """Decorator factory: add ``options`` (name -> (annotation, default)) and pass ``build(values)``."""
+
+    def decorate(func):
+        sig = inspect.signature(func)
+        own = [p for p in sig.parameters.values() if p.name not in provides]
+        extra = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default, annotation=annotation)
+                 for name, (annotation, default) in options.items()]
+
+        @functools.wraps(func)
+        def wrapper(*args, **kwargs):
+            values = {name: kwargs.pop(name) for name in options}
+            kwargs.update(build(values))
+            return func(*args, **kwargs)
+
+        own_pos = [p for p in own if p.kind != inspect.Parameter.KEYWORD_ONLY]
+        own_kw = [p for p in own if p.kind == inspect.Parameter.KEYWORD_ONLY]
+        params = own_pos + own_kw + extra
+        del wrapper.__wrapped__
+        wrapper.__signature__ = sig.replace(parameters=params)
+        wrapper.__annotations__ = {p.name: p.annotation for p in params}
+        return wrapper
+
+    return decorate
+
+
+_PHYSICS = {
+    "geometry_file": (Annotated[Optional[Path], typer.Option(
+        "--geometry", help="Cirrus layout file (default: Larson's 14-cirrus layout, built in).",
+        rich_help_panel="Model")], None),
+    "eta": (Annotated[Optional[float], typer.Option(help="Translational friction [default: 20].",
+                                                    rich_help_panel="Model")], None),
+    "spring_constant": (Annotated[Optional[float], typer.Option(
+        help="Hooke constant of attached cirri [default: 2].", rich_help_panel="Model")], None),
+    "cirrus_force": (Annotated[Optional[float], typer.Option(
+        help="Propulsive force of a moving cirrus [default: 1].", rich_help_panel="Model")], None),
+    "detachment_length": (Annotated[Optional[float], typer.Option(
+        help="Stretch beyond which an attached cirrus lets go [default: 0.5].", rich_help_panel="Model")], None),
+    "detachment": (Annotated[DetachmentRule, typer.Option(
+        help="Stretch-release rule: only the commanded cirrus, or all.", rich_help_panel="Model")],
+        DetachmentRule.commanded),
+    "p_switch": (Annotated[float, typer.Option(help="Probability that a commanded toggle succeeds.",
+                                               rich_help_panel="Model")], 1.0),
+}
+
+
+def build_model(values: dict) -> dict:
+    from walker.geometry import load_geometry
+    from walker.params import WalkerParams
+
+    geometry = load_geometry(values.pop("geometry_file"))
+    detachment = values.pop("detachment")
+    given = {k: v for k, v in values.items() if v is not None}
+    params = WalkerParams(detachment=getattr(detachment, "value", detachment), **given)
+    return {"geometry": geometry, "params": params}
+
+
+def physics_options(func=None, *, extra: dict | None = None):
+    """Add ``--geometry`` and the physics options; the command receives ``geometry`` and ``params``.
+
+    ``extra`` adds more ``WalkerParams`` fields as options (e.g. the noisy walker's P10/P01).
+    """
+    options = dict(_PHYSICS, **(extra or {}))
+    deco = _option_group(options, ("geometry", "params"), build_model)
+    return deco(func) if func is not None else deco
+
+
+_RULES = {
+    "min_attached": (Annotated[int, typer.Option(
+        help="Gait rule: at least this many cirri stay attached after every command (0 = off).",
+        rich_help_panel="Gait rules")], 3),
+    "repeat": (Annotated[bool, typer.Option(
+        "--allow-repeat/--no-repeat", help="Gait rule: may the same leg be commanded twice in a row?",
+        rich_help_panel="Gait rules")], False),
+}
+
+
+def build_rules(values: dict) -> dict:
+    from walker.errors import WalkerInputError
+    from walker.gait import GaitRules
+
+    if values["min_attached"] < 0:
+        raise WalkerInputError(f"--min-attached must be >= 0, not {values['min_attached']}")
+    return {"rules": GaitRules(values["min_attached"], not values["repeat"])}
+
+
+rules_options = _option_group(_RULES, ("rules",), build_rules)
+
+
+def parse_int_list(text: str, what: str) -> list[int]:
+    """``"12,3, 2 14"`` -> ``[12, 3, 2, 14]`` (commas or whitespace)."""
+    from walker.errors import WalkerInputError
+
+    parts = [p for p in text.replace(",", " ").split() if p]
+    try:
+        return [int(p) for p in parts]
+    except ValueError:
+        bad = next(p for p in parts if not p.lstrip("-").isdigit())
+        raise WalkerInputError(f"{what}: {bad!r} is not an integer") from None

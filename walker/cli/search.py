@@ -1,0 +1,1 @@
+"""Planner commands (placeholder while the search stack lands)."""

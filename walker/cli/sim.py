@@ -1,0 +1,91 @@
+"""``walker simulate`` and ``walker noisy``: the simulator itself, no planning."""
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from walker.cli import app
+from walker.cli.common import OutputFormat, parse_int_list, physics_options
+
+
+@app.command()
+@physics_options
+def simulate(
+    legs: Annotated[Optional[str], typer.Option(help="1-based commanded legs, e.g. 12,3,2,14 (0 = no command).")] = None,
+    legs_file: Annotated[Optional[Path], typer.Option(help="Read the legs from a file (commas or whitespace).")] = None,
+    seed: Annotated[Optional[int], typer.Option(help="Seed for failed toggles when --p-switch < 1.")] = None,
+    format: Annotated[OutputFormat, typer.Option("--format", help="text table or one JSON object.")] = OutputFormat.text,
+    *, geometry, params,
+):
+    """Simulate a command sequence from the initial state (no gait rules: every command is executed)."""
+    from walker.errors import WalkerInputError
+    from walker.model import simulate as run
+
+    if (legs is None) == (legs_file is None):
+        raise WalkerInputError("give the legs with exactly one of --legs or --legs-file")
+    if legs_file is not None:
+        try:
+            text = legs_file.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise WalkerInputError(f"--legs-file {legs_file}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
+        seq = parse_int_list(text, str(legs_file))
+    else:
+        seq = parse_int_list(legs, "--legs")
+    traj = run(seq, geometry, params, seed=seed)
+    if format is OutputFormat.json:
+        out = {"legs": traj.legs.tolist(), "x": traj.x.tolist(), "y": traj.y.tolist(), "theta": traj.theta.tolist(),
+               "modes": traj.modes.tolist(), "distance_x": traj.distance_x}
+        sys.stdout.write(json.dumps(out) + "\n")
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    from walker.gait import encode
+
+    table = Table("step", "leg", "x", "y", "theta", "gait state", "modes", title=f"{geometry.name}: {len(seq)} steps")
+    for t in range(len(traj.x)):
+        leg = str(seq[t - 1]) if t else ""
+        table.add_row(str(t), leg, f"{traj.x[t]:.6f}", f"{traj.y[t]:.6f}", f"{traj.theta[t]:.3e}",
+                      str(encode(traj.modes[t])), "".join(map(str, traj.modes[t])))
+    console = Console()
+    console.print(table)
+    console.print(f"distance_x = {traj.distance_x:.6f}")
+
+
+@app.command()
+@physics_options
+def noisy(
+    p10: Annotated[float, typer.Option("--p10", help="Probability per step that a moving cirrus attaches.")] = 0.3,
+    p01: Annotated[float, typer.Option("--p01", help="Probability per step that an attached cirrus lets go.")] = 0.15,
+    steps: Annotated[int, typer.Option(min=0, help="Steps per run.")] = 500,
+    runs: Annotated[int, typer.Option(min=1, help="Independent runs.")] = 40,
+    seed: Annotated[Optional[int], typer.Option(help="Seed of the spontaneous switching.")] = None,
+    format: Annotated[OutputFormat, typer.Option("--format")] = OutputFormat.text,
+    *, geometry, params,
+):
+    """Larson's noisy walker: no commands, every cirrus switches spontaneously (release rule 'all')."""
+    import dataclasses
+
+    from walker.model import noisy_walk
+
+    params = dataclasses.replace(params, p10=p10, p01=p01)
+    results = noisy_walk(steps, runs, geometry, params, seed=seed)
+    if format is OutputFormat.json:
+        sys.stdout.write(json.dumps({"runs": [r.summary() for r in results]}) + "\n")
+        return
+    import numpy as np
+    from rich.console import Console
+    from rich.table import Table
+
+    keys = ("dx", "dy", "releases_spontaneous", "releases_pulled", "mean_moving", "summed_displacement")
+    table = Table("run", *keys, title=f"noisy walker: P10={p10}, P01={p01}, {steps} steps")
+    for i, r in enumerate(results):
+        s = r.summary()
+        table.add_row(str(i), *(f"{s[k]:.4f}" if isinstance(s[k], float) else str(s[k]) for k in keys))
+    table.add_section()
+    means = {k: np.mean([r.summary()[k] for r in results]) for k in keys}
+    table.add_row("mean", *(f"{means[k]:.4f}" for k in keys))
+    Console().print(table)

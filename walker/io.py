@@ -1,0 +1,187 @@
+"""Result files: atomic writes, the study's ``sequence.txt``, ``coordinates.csv`` and ``result.json``.
+
+Every file is written whole or not at all: into a temporary file beside the target, then renamed.
+``result.json`` is self-contained (it embeds the layout), so any saved result can be replayed or
+re-rendered without the files that made it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from walker.errors import WalkerInputError
+from walker.geometry import Geometry, parse_geometry
+
+DEFAULT_OUTPUT_ROOT = Path("outputs")
+RESULT_KEYS = ("legs", "distance_x", "x", "y", "theta", "planner", "settings", "rules", "params", "geometry",
+               "seed", "version", "search_seconds")
+
+
+@contextmanager
+def atomic_path(path: str | Path):
+    """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def dumps_json(obj) -> str:
+    """Canonical JSON: sorted keys, fixed indentation, full float precision (reproducible bytes)."""
+    return json.dumps(obj, indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+
+def write_json(path: str | Path, obj) -> Path:
+    return write_text(path, dumps_json(obj))
+
+
+def read_json(path: str | Path) -> object:
+    p = Path(path)
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise WalkerInputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise WalkerInputError(f"{p}: not valid JSON ({exc})") from None
+
+
+# -- output folders -----------------------------------------------------------------------------
+
+def prepare_out_dir(out: str | Path | None, default_name: str, overwrite: bool = False,
+                    marker: str = "result.json") -> Path:
+    """The folder a run writes into, created; never one that already holds a previous run.
+
+    With ``out=None`` the folder is ``outputs/<default_name>``, suffixed ``-2``, ``-3``, ... if
+    taken. An explicit ``out`` that already holds ``marker`` is refused unless ``overwrite``.
+    """
+    if out is None:
+        base = DEFAULT_OUTPUT_ROOT / default_name
+        path, k = base, 1
+        while (path / marker).exists():
+            k += 1
+            path = base.with_name(f"{base.name}-{k}")
+    else:
+        path = Path(out)
+        if path.exists() and not path.is_dir():
+            raise WalkerInputError(f"--out {path}: exists and is not a folder")
+        if (path / marker).exists() and not overwrite:
+            raise WalkerInputError(f"--out {path}: already holds a previous run ({marker}); "
+                                   "choose another folder or pass --overwrite")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise WalkerInputError(f"--out {path}: cannot create folder ({exc.strerror or exc})") from None
+    return path
+
+
+# -- sequence.txt (the study's format) -------------------------------------------------------------
+
+def format_sequence(planner: str, legs, modes, x, y) -> str:
+    """``Trajectory MCTS:``, one ``State: [...], Action: legK`` line per step (the state before the
+    action), a blank line, ``Coordinates:`` and one ``(x, y)`` line per state (T+1, index 0 the start)
+    relative to the start, six decimals."""
+    lines = [f"Trajectory {planner.upper()}:"]
+    for t, leg in enumerate(legs):
+        state = ", ".join(str(int(m)) for m in modes[t])
+        lines.append(f"State: [{state}], Action: leg{int(leg)}")
+    lines += ["", "Coordinates:"]
+    x0, y0 = float(x[0]), float(y[0])
+    lines += [f"({float(xi) - x0:.6f}, {float(yi) - y0:.6f})" for xi, yi in zip(x, y)]
+    return "\n".join(lines) + "\n"
+
+
+_STATE_LINE = re.compile(r"^State:\s*\[([0-9,\s]*)\],\s*Action:\s*leg(\d+)\s*$")
+_COORD_LINE = re.compile(r"^\(\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*\)\s*$")
+
+
+def parse_sequence(text: str, source: str = "sequence.txt") -> dict:
+    """Parse ``sequence.txt`` back: ``planner``, ``states`` (mode lists), ``legs`` and ``coordinates``."""
+    lines = text.splitlines()
+    if not lines or not lines[0].startswith("Trajectory ") or not lines[0].endswith(":"):
+        raise WalkerInputError(f"{source}:1: expected a 'Trajectory NAME:' line")
+    planner = lines[0][len("Trajectory "):-1]
+    states, legs, coords = [], [], []
+    i = 1
+    while i < len(lines) and lines[i].strip():
+        m = _STATE_LINE.match(lines[i].strip())
+        if m is None:
+            raise WalkerInputError(f"{source}:{i + 1}: expected 'State: [...], Action: legK'")
+        states.append([int(v) for v in m.group(1).split(",") if v.strip()])
+        legs.append(int(m.group(2)))
+        i += 1
+    i += 1
+    if i >= len(lines) or lines[i].strip() != "Coordinates:":
+        raise WalkerInputError(f"{source}:{i + 1}: expected 'Coordinates:'")
+    for j in range(i + 1, len(lines)):
+        if not lines[j].strip():
+            continue
+        m = _COORD_LINE.match(lines[j].strip())
+        if m is None:
+            raise WalkerInputError(f"{source}:{j + 1}: expected '(x, y)'")
+        coords.append((float(m.group(1)), float(m.group(2))))
+    return {"planner": planner, "states": states, "legs": legs, "coordinates": coords}
+
+
+# -- coordinates.csv -------------------------------------------------------------------------------
+
+def format_coordinates_csv(legs, x, y, theta, gait_states) -> str:
+    """One row per state t = 0..T: ``step, x, y, theta, gait_state, commanded_leg`` (the leg of step t;
+    0 on row 0). Coordinates are absolute, at full precision."""
+    rows = ["step,x,y,theta,gait_state,commanded_leg"]
+    for t in range(len(x)):
+        leg = int(legs[t - 1]) if t > 0 else 0
+        rows.append(f"{t},{float(x[t])!r},{float(y[t])!r},{float(theta[t])!r},{int(gait_states[t])},{leg}")
+    return "\n".join(rows) + "\n"
+
+
+# -- result.json -------------------------------------------------------------------------------------
+
+def load_result(path: str | Path) -> dict:
+    """Read and check a ``result.json``; errors name the file and the missing or bad key."""
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise WalkerInputError(f"{path}: a result file holds a JSON object")
+    for key in RESULT_KEYS:
+        if key not in data:
+            raise WalkerInputError(f"{path}: missing key {key!r}")
+    legs = data["legs"]
+    if not isinstance(legs, list) or not all(isinstance(v, int) for v in legs):
+        raise WalkerInputError(f"{path}: 'legs' must be a list of integers")
+    return data
+
+
+def result_geometry(result: dict, source: str = "result.json") -> Geometry:
+    """The layout embedded in a result file."""
+    g = result.get("geometry")
+    if not isinstance(g, dict) or "text" not in g:
+        raise WalkerInputError(f"{source}: 'geometry' has no embedded layout text")
+    return parse_geometry(g["text"], f"{source}[geometry]", g.get("name"))
+
+
+def geometry_record(geometry: Geometry) -> dict:
+    """How a layout is recorded in result files (with its text, so results are self-contained)."""
+    return {"name": geometry.name, "digest": geometry.digest, "n_cirri": geometry.n_cirri,
+            "names": list(geometry.names), "text": geometry.to_text()}
+
+
+def as_float_list(a) -> list[float]:
+    return [float(v) for v in np.asarray(a, dtype=np.float64)]

@@ -1,0 +1,243 @@
+"""The step-level walker object and whole-trajectory simulation.
+
+>>> from walker import simulate
+>>> traj = simulate([12, 3, 2, 14])            # 1-based legs, default layout and parameters
+>>> len(traj.x), traj.modes.shape
+(5, (5, 14))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from walker import physics
+from walker.errors import WalkerInputError
+from walker.gait import GaitRules
+from walker.geometry import Geometry, default_geometry
+from walker.params import WalkerParams
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated gait. Index 0 is the initial state, index t the state after step t.
+
+    Attributes:
+        legs: (T,) 1-based commanded legs (0 = no command).
+        x, y, theta: (T+1,) centre and heading.
+        modes: (T+1, N) uint8 cirrus modes (0 attached, 1 moving).
+    """
+
+    legs: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    modes: np.ndarray
+
+    @property
+    def distance_x(self) -> float:
+        return float(self.x[-1] - self.x[0])
+
+    @property
+    def gait_states(self) -> list[int]:
+        from walker.gait import encode
+        return [encode(m) for m in self.modes]
+
+    def to_dict(self) -> dict:
+        return {"legs": self.legs.tolist(), "x": self.x.tolist(), "y": self.y.tolist(),
+                "theta": self.theta.tolist(), "modes": self.modes.tolist(), "distance_x": self.distance_x}
+
+
+def _rng(seed):
+    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+
+class Walker:
+    """One walker: geometry, parameters and a mutable physical state, stepped one command at a time.
+
+    The physical state is a single float64 vector (layout in :mod:`walker.physics`); ``snapshot()``
+    copies it and ``restore()`` puts a copy back, so a planner can branch from any point without
+    re-simulating from the start.
+
+    Args:
+        geometry: cirrus layout (default: Larson's 14 cirri).
+        params: model parameters (default: the study's).
+        seed: seed or ``numpy.random.Generator`` for failed toggles when ``p_switch < 1``.
+
+    >>> w = Walker()
+    >>> w.step(12); w.step(3); w.step(2)
+    0.0
+    0.0
+    0.05
+    """
+
+    def __init__(self, geometry: Geometry | None = None, params: WalkerParams | None = None, seed=None):
+        self.geometry = geometry or default_geometry()
+        self.params = params or WalkerParams()
+        self.n_cirri = self.geometry.n_cirri
+        self.prm = self.params.kernel_vector(self.geometry.span)
+        self.rng = _rng(seed)
+        self._initial = physics.initial_state(self.geometry.bases)
+        self.state = self._initial.copy()
+        self.offsets = physics.offsets(self.n_cirri)
+
+    # -- state -----------------------------------------------------------------------------
+    def reset(self) -> None:
+        self.state[:] = self._initial
+
+    def initial_state(self) -> np.ndarray:
+        return self._initial.copy()
+
+    def snapshot(self) -> np.ndarray:
+        """A copy of the whole physical state (one small float64 array)."""
+        return self.state.copy()
+
+    def restore(self, snapshot: np.ndarray) -> None:
+        self.state[:] = snapshot
+
+    # -- dynamics ----------------------------------------------------------------------------
+    def _draw(self) -> float:
+        return 0.0 if self.params.p_switch >= 1.0 else float(self.rng.random())
+
+    def check_leg(self, leg: int) -> None:
+        if not 1 <= leg <= self.n_cirri:
+            raise WalkerInputError(f"leg {leg} does not exist (legs are 1..{self.n_cirri})")
+
+    def step(self, leg: int | None) -> float:
+        """Command 1-based ``leg`` (``None`` or 0: no command); return the change of the centre's x."""
+        if leg:
+            self.check_leg(leg)
+        return physics.step_inplace(self.state, (leg or 0) - 1, self._draw(), self.prm)
+
+    def committed_gain(self, horizon: int = 2) -> float:
+        """x-displacement of the next ``min(horizon, 2)`` steps that is fixed whatever is commanded."""
+        return physics.committed_gain(self.state, self.prm, horizon)
+
+    # -- views ---------------------------------------------------------------------------------
+    @property
+    def x(self) -> float:
+        return float(self.state[physics.CX])
+
+    @property
+    def y(self) -> float:
+        return float(self.state[physics.CY])
+
+    @property
+    def theta(self) -> float:
+        return float(self.state[physics.THETA])
+
+    def _block(self, name: str) -> np.ndarray:
+        o = self.offsets[name]
+        return self.state[o:o + self.n_cirri]
+
+    @property
+    def modes(self) -> np.ndarray:
+        return self._block("MODE").astype(np.uint8)
+
+    @property
+    def gait_state(self) -> int:
+        return int(physics.gait_state_of(self.state))
+
+    @property
+    def bases(self) -> np.ndarray:
+        return np.stack([self._block("BX"), self._block("BY")], axis=1)
+
+    @property
+    def attachments(self) -> np.ndarray:
+        return np.stack([self._block("PX"), self._block("PY")], axis=1)
+
+    @property
+    def stretch(self) -> np.ndarray:
+        """(N, 2) ``p_i - b_i`` in the world frame (zero for moving cirri)."""
+        return self.attachments - self.bases
+
+    def legal_mask(self, previous_leg: int | None, rules: GaitRules) -> tuple[bool, ...]:
+        return rules.legal_mask(self.gait_state, previous_leg, self.n_cirri)
+
+
+def _check_legs(legs, n: int) -> np.ndarray:
+    arr = np.asarray(list(legs) if not isinstance(legs, np.ndarray) else legs)
+    if arr.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
+        raise WalkerInputError("legs must be a list of integers")
+    bad = arr[(arr < 0) | (arr > n)]
+    if bad.size:
+        raise WalkerInputError(f"leg {int(bad[0])} does not exist (legs are 1..{n})")
+    return arr.astype(np.int64)
+
+
+def simulate(legs, geometry: Geometry | None = None, params: WalkerParams | None = None, seed=None) -> Trajectory:
+    """Simulate a command sequence of 1-based legs (0 = no command) from the initial state.
+
+    No gait rules are applied here: the simulator executes any command (rules belong to planners
+    and the environment). ``seed`` drives failed toggles when ``params.p_switch < 1``.
+    """
+    w = Walker(geometry, params, seed)
+    legs = _check_legs(legs, w.n_cirri)
+    T = legs.shape[0]
+    us = np.zeros(T) if w.params.p_switch >= 1.0 else w.rng.random(T)
+    xyt = np.empty((T + 1, 3))
+    modes = np.empty((T + 1, w.n_cirri), dtype=np.uint8)
+    physics.rollout_inplace(w.state, legs - 1, us, w.prm, xyt, modes)
+    return Trajectory(legs, xyt[:, 0].copy(), xyt[:, 1].copy(), xyt[:, 2].copy(), modes)
+
+
+def simulate_states(legs, geometry: Geometry | None = None, params: WalkerParams | None = None, seed=None) -> np.ndarray:
+    """Like :func:`simulate`, but return the full physical state after every step: (T+1, S) float64.
+
+    Row t is the state vector (layout in :mod:`walker.physics`) after step t; renderers use it to
+    draw bases, attachment points and tethers.
+    """
+    w = Walker(geometry, params, seed)
+    legs = _check_legs(legs, w.n_cirri)
+    us = np.zeros(len(legs)) if w.params.p_switch >= 1.0 else w.rng.random(len(legs))
+    out = np.empty((len(legs) + 1, w.state.shape[0]))
+    out[0] = w.state
+    for t, leg in enumerate(legs):
+        physics.step_inplace(w.state, int(leg) - 1, us[t], w.prm)
+        out[t + 1] = w.state
+    return out
+
+
+@dataclass(frozen=True)
+class NoisyRun:
+    """One run of Larson's noisy walker (meanings as in ``larson_v4_stats.json``)."""
+
+    dx: float
+    dy: float
+    releases_spontaneous: int
+    releases_pulled: int
+    mean_moving: float
+    summed_displacement: float
+    x: np.ndarray
+    y: np.ndarray
+
+    def summary(self) -> dict:
+        return {"dx": self.dx, "dy": self.dy, "releases_spontaneous": self.releases_spontaneous,
+                "releases_pulled": self.releases_pulled, "mean_moving": self.mean_moving,
+                "summed_displacement": self.summed_displacement}
+
+
+def noisy_walk(steps: int, runs: int = 1, geometry: Geometry | None = None, params: WalkerParams | None = None,
+               seed=None) -> list[NoisyRun]:
+    """Larson's noisy walker: no commands, spontaneous switching with ``params.p10``/``p01``.
+
+    The release rule is always ``all`` (Larson's original model), whatever ``params.detachment`` says.
+    """
+    if steps < 0 or runs < 0:
+        raise WalkerInputError("steps and runs must be >= 0")
+    geometry = geometry or default_geometry()
+    params = params or WalkerParams()
+    prm = params.kernel_vector(geometry.span)
+    prm[physics.PRM_RULE_ALL] = 1.0
+    rng = _rng(seed)
+    out = []
+    for _ in range(runs):
+        s = physics.initial_state(geometry.bases)
+        xy = np.empty((steps + 1, 2))
+        sp, pu, mm, sd = physics.noisy_walk(s, rng.random((steps, geometry.n_cirri)), prm, xy)
+        out.append(NoisyRun(float(xy[-1, 0] - xy[0, 0]), float(xy[-1, 1] - xy[0, 1]), int(sp), int(pu),
+                            float(mm), float(sd), xy[:, 0], xy[:, 1]))
+    return out
