@@ -46,37 +46,48 @@ from gait_search.plan import Plan, execute, world_draws
 from gait_search.rng import make_rng, randint, uniform
 
 PARENT, ACTION, STEP, VISITS, N_LEGAL, N_OPEN = range(6)
-REWARD, WSUM = range(2)
+REWARD, WSUM, BEST = range(3)
+BACKUPS = ("mean", "max")
 UNEXPANDED, ILLEGAL = -1, -2
-LEAF_MODES = ("zero", "committed", "rollout")
+LEAF_MODES = ("zero", "committed", "rollout", "greedy")
 FINAL_CHOICES = ("visits", "value", "best")
 
 
 @dataclass(frozen=True)
 class MCTSConfig:
-    """Settings of the rolling-horizon MCTS (defaults meet the project's targets at 100 sims/step).
+    """Settings of the rolling-horizon MCTS. The defaults were chosen by sweeps on the default layout
+    at the study's budget (depth 4, 100 simulations per step); see the README.
 
     Attributes:
         depth: search depth below the current state (commands looked ahead).
         simulations: simulations per real step (ignored when ``time_budget`` is set).
         time_budget: seconds of search per real step instead of a simulation count.
-        exploration: UCB1 constant on normalised values (reward-scale free).
+        exploration: UCB1 constant on sibling-normalised values (so it is free of the reward
+            scale); large values make the search nearly breadth-first, which suits this
+            deterministic, deceptive objective.
         gamma: discount of future rewards inside the tree.
-        leaf: leaf evaluation, ``zero`` | ``committed`` | ``rollout``.
-        rollout_depth: random legal commands per rollout (``leaf="rollout"``).
-        final: how the command is chosen at the root: most ``visits``, best mean ``value``, or the
-            first command of the ``best`` return seen.
+        leaf: leaf evaluation: ``zero`` (the study's), ``committed`` (the displacement the forces in
+            place will still produce: exact, as a command acts two steps later), ``rollout``
+            (``rollout_depth`` random legal commands, then the committed part) or ``greedy`` (the
+            lag-aware greedy policy down to the depth limit plus ``rollout_depth`` steps: every
+            leaf valued over the same span; slower, the strongest).
+        rollout_depth: see ``leaf``.
+        final: how the command is chosen at the root: most ``visits``, best mean ``value``, or
+            ``best`` return seen below it.
+        backup: what a node's value is: the ``mean`` of the returns through it (classic UCT) or
+            their ``max`` (suits a deterministic model: a good path is not averaged away).
         reuse: keep the subtree below the command taken.
     """
 
     depth: int = 4
     simulations: int = 100
     time_budget: float | None = None
-    exploration: float = 1.0
+    exploration: float = 4.0
     gamma: float = 1.0
     leaf: str = "committed"
     rollout_depth: int = 4
-    final: str = "value"
+    final: str = "best"
+    backup: str = "max"
     reuse: bool = True
 
     def __post_init__(self) -> None:
@@ -94,6 +105,8 @@ class MCTSConfig:
             raise WalkerInputError(f"leaf evaluation must be one of {', '.join(LEAF_MODES)}, not {self.leaf!r}")
         if self.final not in FINAL_CHOICES:
             raise WalkerInputError(f"final choice must be one of {', '.join(FINAL_CHOICES)}, not {self.final!r}")
+        if self.backup not in BACKUPS:
+            raise WalkerInputError(f"backup must be one of {', '.join(BACKUPS)}, not {self.backup!r}")
         if self.rollout_depth < 0:
             raise WalkerInputError(f"rollout depth must be >= 0, not {self.rollout_depth}")
 
@@ -110,6 +123,7 @@ def _init_node(node_int, node_val, states, children, idx, parent, action, step, 
     node_int[idx, VISITS] = 0
     node_val[idx, REWARD] = reward
     node_val[idx, WSUM] = 0.0
+    node_val[idx, BEST] = -np.inf
     n_legal = domain_legal(states[idx], action, min_attached, no_repeat, mask)
     for k in range(children.shape[1]):
         children[idx, k] = UNEXPANDED if mask[k] else ILLEGAL
@@ -121,7 +135,7 @@ def _init_node(node_int, node_val, states, children, idx, parent, action, step, 
 def new_tree(s0, step0, capacity, n, min_attached, no_repeat, previous_leg):
     """A tree holding only a root at state ``s0`` after ``step0`` commands."""
     node_int = np.zeros((capacity, 6), np.int64)
-    node_val = np.zeros((capacity, 2))
+    node_val = np.zeros((capacity, 3))
     states = np.empty((capacity, s0.shape[0]))
     children = np.empty((capacity, n), np.int64)
     states[0] = s0
@@ -131,12 +145,15 @@ def new_tree(s0, step0, capacity, n, min_attached, no_repeat, previous_leg):
 
 
 @njit(cache=True, inline="always")
-def _q(node_int, node_val, c, gamma):
+def _q(node_int, node_val, c, gamma, use_max):
+    """Value of moving to child ``c``: its reward plus the mean (or best) return backed up from it."""
+    if use_max:
+        return node_val[c, REWARD] + gamma * node_val[c, BEST]
     return node_val[c, REWARD] + gamma * node_val[c, WSUM] / node_int[c, VISITS]
 
 
 @njit(cache=True)
-def _select(node_int, node_val, children, p, exploration, gamma, rng):
+def _select(node_int, node_val, children, p, exploration, gamma, use_max, rng):
     """UCB1 child of fully expanded node ``p`` on sibling-normalised Q; ties broken at random."""
     n = children.shape[1]
     qmin = np.inf
@@ -144,7 +161,7 @@ def _select(node_int, node_val, children, p, exploration, gamma, rng):
     for k in range(n):
         c = children[p, k]
         if c >= 0:
-            q = _q(node_int, node_val, c, gamma)
+            q = _q(node_int, node_val, c, gamma, use_max)
             qmin = min(qmin, q)
             qmax = max(qmax, q)
     scale = qmax - qmin
@@ -156,7 +173,7 @@ def _select(node_int, node_val, children, p, exploration, gamma, rng):
         c = children[p, k]
         if c < 0:
             continue
-        q = _q(node_int, node_val, c, gamma)
+        q = _q(node_int, node_val, c, gamma, use_max)
         score = ((q - qmin) / scale if scale > 0 else 0.5) + exploration * math.sqrt(log_n / node_int[c, VISITS])
         if score > best:
             best = score
@@ -199,8 +216,48 @@ def _rollout_value(s, prm, step, horizon, rollout_depth, previous_leg, min_attac
 
 
 @njit(cache=True)
+def _greedy_value(s, prm, step, limit, horizon, previous_leg, min_attached, no_repeat, gamma, rng, scratch, trial,
+                  mask):
+    """Follow the lagged-greedy policy from ``s`` down to the depth ``limit``, then add the committed gain.
+
+    Every leaf is thereby valued over the same number of future steps, so leaves reached at
+    different depths compare fairly.
+    """
+    scratch[:] = s
+    value = 0.0
+    discount = 1.0
+    prev = previous_leg
+    n = mask.shape[0]
+    while step < limit:
+        if domain_legal(scratch, prev, min_attached, no_repeat, mask) == 0:
+            return value
+        best = -np.inf
+        best_leg = -1
+        best_reward = 0.0
+        ties = 0
+        for k in range(n):
+            if not mask[k]:
+                continue
+            trial[:] = scratch
+            r = domain_step(trial, k, prm, rng)
+            score = r + domain_committed(trial, prm, min(2, horizon - step - 1))
+            if score > best:
+                best, best_leg, best_reward, ties = score, k, r, 1
+            elif score == best:
+                ties += 1
+                if randint(rng, ties) == 0:
+                    best_leg, best_reward = k, r
+        domain_step(scratch, best_leg, prm, rng)
+        value += discount * best_reward
+        discount *= gamma
+        prev = best_leg
+        step += 1
+    return value + discount * domain_committed(scratch, prm, horizon - step)
+
+
+@njit(cache=True)
 def run_simulations(node_int, node_val, states, children, n_nodes, root, n_sims, prm, horizon, depth,
-                    exploration, gamma, leaf_mode, rollout_depth, min_attached, no_repeat, rng):
+                    exploration, gamma, use_max, leaf_mode, rollout_depth, min_attached, no_repeat, rng):
     """Run up to ``n_sims`` simulations from ``root``; returns the new node count.
 
     Stops early when the tree is full (a simulation adds at most one node). ``leaf_mode``: 0 zero,
@@ -209,6 +266,7 @@ def run_simulations(node_int, node_val, states, children, n_nodes, root, n_sims,
     n = children.shape[1]
     mask = np.zeros(n, np.bool_)
     scratch = np.empty(states.shape[1])
+    trial = np.empty(states.shape[1])
     capacity = node_int.shape[0]
     limit = min(node_int[root, STEP] + depth, horizon)
     for _ in range(n_sims):
@@ -238,7 +296,7 @@ def run_simulations(node_int, node_val, states, children, n_nodes, root, n_sims,
                 node_int[node, N_OPEN] -= 1
                 node = child
                 break  # the new child is the leaf of this simulation
-            node = _select(node_int, node_val, children, node, exploration, gamma, rng)
+            node = _select(node_int, node_val, children, node, exploration, gamma, use_max, rng)
         step = node_int[node, STEP]
         value = 0.0
         if leaf_mode == 1:
@@ -246,30 +304,19 @@ def run_simulations(node_int, node_val, states, children, n_nodes, root, n_sims,
         elif leaf_mode == 2:
             value = _rollout_value(states[node], prm, step, horizon, rollout_depth, node_int[node, ACTION],
                                    min_attached, no_repeat, gamma, rng, scratch, mask)
+        elif leaf_mode == 3:
+            value = _greedy_value(states[node], prm, step, min(limit + rollout_depth, horizon), horizon, node_int[node, ACTION], min_attached,
+                                  no_repeat, gamma, rng, scratch, trial, mask)
         # back up: WSUM holds returns from the node onward
         while True:
             node_int[node, VISITS] += 1
             node_val[node, WSUM] += value
+            node_val[node, BEST] = max(node_val[node, BEST], value)
             if node == root:
                 break
             value = node_val[node, REWARD] + gamma * value
             node = node_int[node, PARENT]
     return n_nodes
-
-
-@njit(cache=True)
-def _best_return(node_int, node_val, children, c, gamma):
-    """Largest backed-up mean along any path below ``c`` (Q of ``c`` when it is a leaf)."""
-    best = -np.inf
-    has_child = False
-    for k in range(children.shape[1]):
-        g = children[c, k]
-        if g >= 0 and node_int[g, VISITS] > 0:
-            has_child = True
-            best = max(best, _best_return(node_int, node_val, children, g, gamma))
-    if not has_child:
-        return node_val[c, REWARD] + gamma * node_val[c, WSUM] / node_int[c, VISITS]
-    return node_val[c, REWARD] + gamma * best
 
 
 @njit(cache=True)
@@ -284,10 +331,8 @@ def choose(node_int, node_val, children, root, final_mode, gamma, rng):
             continue
         if final_mode == 0:
             score = float(node_int[c, VISITS])
-        elif final_mode == 1:
-            score = _q(node_int, node_val, c, gamma)
         else:
-            score = _best_return(node_int, node_val, children, c, gamma)
+            score = _q(node_int, node_val, c, gamma, final_mode == 2)
         if score > best:
             best = score
             chosen = k
@@ -403,7 +448,8 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
                 tree.ensure(want)
                 before = tree.n_nodes
                 tree.n_nodes = int(run_simulations(*tree.arrays, tree.n_nodes, 0, want, prm, problem.steps,
-                                                   config.depth, config.exploration, config.gamma, leaf_mode,
+                                                   config.depth, config.exploration, config.gamma,
+                                                   config.backup == "max", leaf_mode,
                                                    config.rollout_depth, rules.min_attached, rules.no_repeat, rng))
                 done += want
                 if config.time_budget is None:

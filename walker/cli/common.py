@@ -118,8 +118,51 @@ def parse_int_list(text: str, what: str) -> list[int]:
     from walker.errors import WalkerInputError
 
     parts = [p for p in text.replace(",", " ").split() if p]
-    try:
-        return [int(p) for p in parts]
-    except ValueError:
-        bad = next(p for p in parts if not p.lstrip("-").isdigit())
-        raise WalkerInputError(f"{what}: {bad!r} is not an integer") from None
+    values = []
+    for p in parts:
+        try:
+            values.append(int(p))
+        except ValueError:
+            raise WalkerInputError(f"{what}: {p!r} is not an integer") from None
+    return values
+
+
+class RunOptions:
+    """What every planner command shares: horizon, seed and where the results go."""
+
+    def __init__(self, steps: int, seed: int, out, overwrite: bool, animation: bool, fps: int):
+        self.steps, self.seed, self.out, self.overwrite, self.animation, self.fps = steps, seed, out, overwrite, \
+            animation, fps
+
+
+_RUN = {
+    "steps": (Annotated[int, typer.Option(help="Horizon: number of commands.", rich_help_panel="Run")], 20),
+    "seed": (Annotated[int, typer.Option(help="Seed of every random choice (same seed, same files).",
+                                         rich_help_panel="Run")], 0),
+    "out": (Annotated[Optional[Path], typer.Option(
+        help="Result folder [default: a new folder under outputs/].", rich_help_panel="Run")], None),
+    "overwrite": (Annotated[bool, typer.Option(help="Allow --out to hold a previous run.",
+                                               rich_help_panel="Run")], False),
+    "no_animation": (Annotated[bool, typer.Option(help="Skip animation.gif (the other files are written).",
+                                                  rich_help_panel="Run")], False),
+    "fps": (Annotated[int, typer.Option(help="Animation frames per second.", rich_help_panel="Run")], 10),
+}
+
+
+def build_run(values: dict) -> dict:
+    from walker.errors import WalkerInputError
+
+    if values["steps"] < 1:
+        raise WalkerInputError(f"--steps must be >= 1, not {values['steps']}")
+    if values["fps"] < 1:
+        raise WalkerInputError(f"--fps must be >= 1, not {values['fps']}")
+    return {"run": RunOptions(values["steps"], values["seed"], values["out"], values["overwrite"],
+                              not values["no_animation"], values["fps"])}
+
+
+run_options = _option_group(_RUN, ("run",), build_run)
+
+
+def planner_command(func):
+    """All option groups of a planner command: run, model, gait rules."""
+    return run_options(physics_options(rules_options(func)))

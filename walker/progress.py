@@ -1,0 +1,41 @@
+"""Progress bars on stderr that appear only for work that lasts (rich).
+
+``with progress_bar("mcts", total=100) as advance: ... advance(done, total)`` shows nothing for
+work that ends within ``delay`` seconds and a rich bar (with elapsed and remaining time) after,
+so quick commands print clean output and slow ones show they are alive.
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+
+
+@contextmanager
+def progress_bar(description: str, total: int | None = None, delay: float = 1.0, enabled: bool = True):
+    """Yield ``update(completed, total=None, **fields)``; the bar starts after ``delay`` seconds."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
+        TimeRemainingColumn
+
+    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                        TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[info]}"),
+                        console=Console(stderr=True), transient=False)
+    task = progress.add_task(description, total=total, info="")
+    started_at = time.perf_counter()
+    shown = False
+
+    def update(completed: int, new_total: int | None = None, info: str | None = None) -> None:
+        nonlocal shown
+        fields = {"info": info} if info is not None else {}
+        progress.update(task, completed=completed, total=new_total if new_total is not None else None, **fields)
+        if enabled and not shown and time.perf_counter() - started_at >= delay:
+            progress.start()
+            shown = True
+
+    try:
+        yield update
+    finally:
+        if shown:
+            progress.refresh()
+            progress.stop()
