@@ -10,9 +10,10 @@ array          shape         content
 ``node_int``   (M, 6) int64  ``PARENT, ACTION`` (0-based leg into the node), ``STEP`` (commands
                              executed since the episode start), ``VISITS``, ``N_LEGAL``, ``N_OPEN``
                              (legal children not yet expanded)
-``node_val``   (M, 2) f64    ``REWARD`` (x-gain of the step into the node), ``WSUM`` (sum of the
-                             returns backed up *from* the node: root-independent, so a reused
-                             subtree keeps exact statistics)
+``node_val``   (M, 3) f64    ``REWARD`` (x-gain of the step into the node), ``WSUM`` (sum of the
+                             returns backed up *from* the node) and ``BEST`` (the largest such
+                             return); both are root-independent, so a reused subtree keeps exact
+                             statistics
 ``states``     (M, S) f64    the physical state at the node (a snapshot; scoring never replays)
 ``children``   (M, N) int64  child index, ``UNEXPANDED`` (legal, not yet tried) or ``ILLEGAL``
 =============  ============  ===================================================================
@@ -23,7 +24,8 @@ number of simulations that passed through it; the gait rules enter only through 
 ``ILLEGAL`` entries (an action mask, never a penalty).
 
 One simulation: descend from the root by UCB1 on min-max-normalised Q among siblings
-(``Q(p, c) = REWARD[c] + gamma * WSUM[c] / VISITS[c]``), expanding a random untried legal child
+(``Q(p, c) = REWARD[c] + gamma * V[c]`` with ``V = WSUM / VISITS`` for the ``mean`` backup or
+``V = BEST`` for the ``max`` backup), expanding a random untried legal child
 as soon as a node has one; stop at the depth limit or the horizon; evaluate the leaf
 (``zero``, ``committed``: the displacement already fixed by the forces in place, or ``rollout``:
 random legal commands, then the committed part); back the return up. Every tie (selection,
@@ -418,6 +420,17 @@ class _Tree:
         self.arrays = out
 
 
+def _load_kernels(tree: _Tree, prm, config: MCTSConfig, rules, rng) -> None:
+    """Call every kernel once on a throw-away copy so that loading compiled code (numba's disk
+    cache, or a first compilation) is not counted as search time."""
+    arrays = tuple(a.copy() for a in tree.arrays)
+    run_simulations(*arrays, 1, 0, 0, prm, 1, 1, 1.0, 1.0, True, 0, 0, rules.min_attached, rules.no_repeat,
+                    rng.copy())
+    choose(arrays[0], arrays[1], arrays[3], 0, 0, 1.0, rng.copy())
+    reroot(*arrays, 0, *(a.copy() for a in arrays))
+    step_inplace(arrays[2][0], -1, 0.0, prm)
+
+
 def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | None = 0, progress=None) -> Plan:
     """Rolling-horizon MCTS: plan from the current state, take the first command, plan again.
 
@@ -438,6 +451,7 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
     legs: list[int] = []
     root_visits: list[int] = []
     interrupted = False
+    _load_kernels(tree, prm, config, rules, rng)
     t_start = time.perf_counter()
     try:
         for t in range(problem.steps):

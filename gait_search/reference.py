@@ -2,8 +2,9 @@
 
 The default problem is Larson's 14-cirrus layout, the study's parameters (p_switch = 1, release
 rule ``commanded``) and the study's gait rules (at least 3 attached, no immediate repeat). The
-values come from wide beam searches (``walker beam --width W``; widths in the table) and from the
-project brief (15, 20 and 100 steps); each is the best distance x(T) - x(0) found for T commands.
+values come from wide beam searches (``walker beam --width W``; widths 3000 and 10000 found the same
+gait at every horizon) and agree with the best gaits known before this project (1.6552, 2.6454 and
+20.097 for 15, 20 and 100 steps); each is the best distance x(T) - x(0) found for T commands.
 """
 
 from __future__ import annotations
@@ -13,8 +14,24 @@ from walker.gait import GaitRules
 from walker.geometry import default_geometry
 from walker.params import WalkerParams
 
-# steps -> (best distance, how it was found)
-BEST_KNOWN: dict[int, tuple[float, str]] = {}
+SOURCE = "wide beam search (widths 3000 and 10000 agree)"
+
+# steps -> best distance
+BEST_KNOWN: dict[int, float] = {
+    5: 0.14339708171658572,
+    10: 0.6138668139302581,
+    15: 1.655180814595667,
+    20: 2.6453553883831944,
+    25: 3.8161322100186226,
+    30: 4.8195193684951505,
+    40: 7.0003145012708785,
+    50: 9.182170866374946,
+    60: 11.364581066959914,
+    80: 15.730589263992442,
+    100: 20.09688847354164,
+    150: 31.013242610339745,
+    200: 41.92919255653476,
+}
 
 
 def _is_default(problem: Problem) -> bool:
@@ -26,7 +43,8 @@ def best_known(problem: Problem) -> tuple[float, str] | None:
     """``(distance, source)`` for this problem's horizon, or ``None`` when nothing is known."""
     if not _is_default(problem):
         return None
-    return BEST_KNOWN.get(problem.steps)
+    value = BEST_KNOWN.get(problem.steps)
+    return None if value is None else (value, SOURCE)
 
 
 def reference_record(problem: Problem, distance: float, beam_best: float | None = None) -> dict | None:

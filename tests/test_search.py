@@ -1,0 +1,327 @@
+"""The search stack: rules, reproducibility, tie-breaking, subtree reuse, result files, bad options."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from walker.cli import main
+from walker.gait import GaitRules, encode
+from walker.io import parse_sequence
+from walker.model import simulate
+from walker.params import WalkerParams
+from gait_search import mcts as M
+from gait_search.baselines import random_plan
+from gait_search.beam import beam_search, greedy_plan
+from gait_search.domain import Problem
+from gait_search.mcts import MCTSConfig, mcts_plan
+from gait_search.reference import BEST_KNOWN
+from gait_search.rng import make_rng
+
+
+def assert_obeys(plan, rules: GaitRules) -> None:
+    """Every executed command was legal in the state the walker was really in."""
+    n = plan.problem.n_cirri
+    previous = None
+    for t, leg in enumerate(plan.legs):
+        state = encode(plan.trajectory.modes[t])
+        assert rules.is_legal(state, previous, int(leg), n), (t, int(leg), state, previous)
+        previous = int(leg)
+    attached = (plan.trajectory.modes == 0).sum(axis=1)
+    assert attached.min() >= rules.min_attached
+
+
+PLANNERS = {
+    "mcts": lambda p, s: mcts_plan(p, MCTSConfig(simulations=40), s),
+    "mcts-mean-rollout": lambda p, s: mcts_plan(p, MCTSConfig(simulations=40, backup="mean", leaf="rollout",
+                                                              final="visits"), s),
+    "mcts-greedy-leaf": lambda p, s: mcts_plan(p, MCTSConfig(simulations=20, leaf="greedy", rollout_depth=2), s),
+    "beam": lambda p, s: beam_search(p, 50, s),
+    "greedy": lambda p, s: greedy_plan(p, seed=s),
+    "greedy-immediate": lambda p, s: greedy_plan(p, "immediate", "lowest", s),
+    "random": lambda p, s: random_plan(p, s),
+}
+
+
+@pytest.mark.parametrize("rules", [GaitRules(), GaitRules(6, True), GaitRules(3, False), GaitRules(10, True)])
+@pytest.mark.parametrize("name", sorted(PLANNERS))
+def test_plans_obey_every_active_rule(name, rules):
+    plan = PLANNERS[name](Problem.make(25, rules=rules), 1)
+    assert len(plan.legs) == 25
+    assert_obeys(plan, rules)
+
+
+def test_without_rules_the_planners_may_repeat_and_drop_below_three():
+    plan = beam_search(Problem.make(30, rules=GaitRules.none()), 200, 0)
+    assert len(plan.legs) == 30  # legal by definition; just make sure the unconstrained search runs
+
+
+def test_closed_loop_planners_obey_rules_when_toggles_fail():
+    problem = Problem.make(30, params=WalkerParams(p_switch=0.6))
+    for plan in (mcts_plan(problem, MCTSConfig(simulations=30), 4), random_plan(problem, 4)):
+        assert_obeys(plan, problem.rules)
+        replay = simulate(plan.legs, problem.geometry, problem.params, seed=4)
+        np.testing.assert_array_equal(replay.x, plan.trajectory.x)
+        # some toggles really failed: the modes do not always flip the commanded leg
+        flips = [plan.trajectory.modes[t + 1, leg - 1] != plan.trajectory.modes[t, leg - 1]
+                 for t, leg in enumerate(plan.legs)]
+        assert not all(flips)
+
+
+def test_no_legal_command_is_a_clear_error():
+    from walker.errors import WalkerInputError
+    from walker.geometry import parse_geometry
+    tri = parse_geometry("{a [0, 0]} {b [1, 0]} {c [0, 1]}")
+    for planner in (lambda p: mcts_plan(p, MCTSConfig(simulations=5), 0), lambda p: beam_search(p, 5, 0),
+                    lambda p: random_plan(p, 0)):
+        with pytest.raises(WalkerInputError, match="no legal command"):
+            planner(Problem.make(5, geometry=tri))
+
+
+def test_mcts_is_deterministic_per_seed_and_seeds_differ():
+    problem = Problem.make(20)
+    a, b = mcts_plan(problem, None, 7), mcts_plan(problem, None, 7)
+    np.testing.assert_array_equal(a.legs, b.legs)
+    others = {tuple(mcts_plan(problem, None, s).legs) for s in range(4)}
+    assert len(others) > 1
+
+
+def test_default_mcts_is_near_the_best_known_gait():
+    # a regression guard on three fixed seeds; the 10-seed figure is in benchmarks/bench_search.py
+    problem = Problem.make(20)
+    d = [mcts_plan(problem, None, s).distance_x for s in range(3)]
+    assert np.mean(d) >= 0.99 * BEST_KNOWN[20]
+    assert max(d) <= BEST_KNOWN[20] + 1e-9
+
+
+def test_beam_reaches_the_best_known_20_step_gait():
+    assert beam_search(Problem.make(20), 1000, 0).distance_x >= 2.64
+
+
+def test_the_study_greedy_planner_toggles_two_legs_forever():
+    plan = greedy_plan(Problem.make(20), "immediate", "lowest", 0)
+    assert set(plan.legs.tolist()) == {1, 2}
+    assert plan.distance_x == pytest.approx(0.09, abs=0.005)
+
+
+def test_time_budget_mode_plans_every_step():
+    plan = mcts_plan(Problem.make(6), MCTSConfig(time_budget=0.003), 0)
+    assert len(plan.legs) == 6
+    assert min(plan.extras["root_visits"]) > 0
+    assert_obeys(plan, GaitRules())
+
+
+def test_ctrl_c_keeps_the_steps_taken():
+    def stop_after_5(done, total):
+        if done == 5:
+            raise KeyboardInterrupt
+
+    plan = mcts_plan(Problem.make(20), None, 0, progress=stop_after_5)
+    assert len(plan.legs) == 5 and plan.extras["interrupted"]
+    assert plan.problem.steps == 5
+
+
+# -- tie-breaking ----------------------------------------------------------------------------------
+
+def _two_child_tree(q_left: float, q_right: float, visits=(3, 3)):
+    """A root with two expanded children (legs 0 and 5) of the given values, as kernel arrays."""
+    problem = Problem.make(10)
+    s0 = problem.initial_state()
+    node_int, node_val, states, children = M.new_tree(s0, 0, 8, problem.n_cirri, 3, True, -1)
+    children[0, :] = M.ILLEGAL
+    for idx, (leg, q, v) in enumerate(((0, q_left, visits[0]), (5, q_right, visits[1])), start=1):
+        children[0, leg] = idx
+        children[idx, :] = M.ILLEGAL
+        node_int[idx, M.PARENT], node_int[idx, M.ACTION], node_int[idx, M.VISITS] = 0, leg, v
+        node_val[idx, M.REWARD], node_val[idx, M.WSUM], node_val[idx, M.BEST] = 0.0, q * v, q
+    node_int[0, M.VISITS] = sum(visits)
+    return node_int, node_val, children
+
+
+@pytest.mark.parametrize("final_mode", [0, 1, 2])
+def test_a_constructed_tie_in_the_final_choice_is_broken_both_ways(final_mode):
+    node_int, node_val, children = _two_child_tree(0.5, 0.5)
+    picks = {M.choose(node_int, node_val, children, 0, final_mode, 1.0, make_rng(s)) for s in range(40)}
+    assert picks == {0, 5}
+    # and a real difference is never overruled by chance
+    node_int, node_val, children = _two_child_tree(0.5, 0.5 + 1e-12)
+    picks = {M.choose(node_int, node_val, children, 0, final_mode if final_mode else 1, 1.0, make_rng(s))
+             for s in range(40)}
+    assert picks == {5}
+
+
+@pytest.mark.parametrize("use_max", [False, True])
+def test_a_constructed_tie_in_selection_is_broken_both_ways(use_max):
+    node_int, node_val, children = _two_child_tree(0.5, 0.5)
+    picks = {M._select(node_int, node_val, children, 0, 1.0, 1.0, use_max, make_rng(s)) for s in range(40)}
+    assert picks == {1, 2}
+
+
+def test_ties_at_the_root_vary_the_first_command_across_seeds():
+    # depth 1 with a zero leaf: every command has the same value (a command moves the cell only two
+    # steps later), so the first command is a pure tie
+    config = MCTSConfig(depth=1, leaf="zero", simulations=30)
+    first = {int(mcts_plan(Problem.make(1), config, s).legs[0]) for s in range(30)}
+    assert len(first) >= 5
+
+
+# -- subtree reuse -----------------------------------------------------------------------------------
+
+def _searched_tree(sims=300, seed=3, steps=12):
+    problem = Problem.make(steps)
+    prm, rules = problem.kernel_params(), problem.rules
+    tree = M._Tree(problem, sims + 1, problem.initial_state(), 0, -1)
+    tree.n_nodes = int(M.run_simulations(*tree.arrays, 1, 0, sims, prm, steps, 4, 4.0, 1.0, True, 1, 4,
+                                         rules.min_attached, rules.no_repeat, make_rng(seed)))
+    return problem, tree
+
+
+def _subtree(arrays, root):
+    """Nodes below ``root`` as {path of legs: (visits, wsum, best, reward, step, state)}."""
+    node_int, node_val, states, children = arrays
+    out, stack = {}, [(root, ())]
+    while stack:
+        node, path = stack.pop()
+        out[path] = (int(node_int[node, M.VISITS]), float(node_val[node, M.WSUM]), float(node_val[node, M.BEST]),
+                     float(node_val[node, M.REWARD]) if path else None, int(node_int[node, M.STEP]),
+                     states[node].copy())
+        for k in range(children.shape[1]):
+            if children[node, k] >= 0:
+                stack.append((int(children[node, k]), path + (k,)))
+    return out
+
+
+def test_reusing_the_subtree_keeps_exactly_the_statistics_of_a_search_from_that_snapshot():
+    problem, tree = _searched_tree()
+    node_int, node_val, states, children = tree.arrays
+    leg = int(M.choose(node_int, node_val, children, 0, 2, 1.0, make_rng(0)))
+    child = int(children[0, leg])
+    before = _subtree(tree.arrays, child)
+    tree.reroot(child)
+    after = _subtree(tree.arrays, 0)
+    assert tree.n_nodes == len(before) > 10
+    assert before.keys() == after.keys()
+    prm = problem.kernel_params()
+    snapshot = after[()][5]
+    for path, (visits, wsum, best, reward, step, state) in after.items():
+        b = before[path]
+        assert (visits, wsum, best, step) == b[:3] + (b[4],)
+        np.testing.assert_array_equal(state, b[5])
+        # the node's state and reward are what stepping the new root's snapshot along the path gives
+        s = snapshot.copy()
+        r = None
+        for k in path:
+            r = M.step_inplace(s, k, 0.0, prm)
+        np.testing.assert_array_equal(s, state)
+        if path:
+            assert r == reward
+    # statistics are self-consistent from the new root: visits add up, BEST is the max backup
+    for path, (visits, wsum, best, reward, step, state) in after.items():
+        kids = [after[p] for p in after if len(p) == len(path) + 1 and p[:-1] == path]
+        assert visits >= sum(k[0] for k in kids)
+        if kids:
+            assert best >= max(k[3] + k[2] for k in kids) - 1e-12
+    assert tree.arrays[0][0, M.PARENT] == -1
+
+
+# -- result files through the CLI -----------------------------------------------------------------------
+
+def _run(argv, capsys):
+    code = main(argv)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_mcts_result_files_replay_parse_and_animate(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, stdout, _ = _run(["mcts", "--steps", "8", "--seed", "2", "--out", str(out)], capsys)
+    assert code == 0
+    assert stdout.count("\n") == 1 and "distance_x" in stdout
+    result = json.loads((out / "result.json").read_text())
+    for key in ("legs", "distance_x", "x", "y", "theta", "planner", "settings", "rules", "params", "geometry",
+                "seed", "version", "search_seconds"):
+        assert key in result
+    assert result["planner"] == "mcts" and result["settings"]["depth"] == 4 and result["seed"] == 2
+    # replaying the legs through `walker simulate` reproduces distance_x
+    code, stdout, _ = _run(["simulate", "--legs", ",".join(map(str, result["legs"])), "--format", "json"], capsys)
+    assert code == 0 and json.loads(stdout)["distance_x"] == result["distance_x"]
+    # sequence.txt parses back
+    seq = parse_sequence((out / "sequence.txt").read_text())
+    assert seq["planner"] == "MCTS" and seq["legs"] == result["legs"]
+    traj = simulate(result["legs"])
+    assert seq["states"] == traj.modes[:-1].tolist()
+    np.testing.assert_allclose(np.array(seq["coordinates"]),
+                               np.stack([traj.x - traj.x[0], traj.y - traj.y[0]], axis=1), atol=5e-7)
+    # coordinates.csv has T+1 rows with the gait states
+    rows = (out / "coordinates.csv").read_text().splitlines()
+    assert rows[0] == "step,x,y,theta,gait_state,commanded_leg" and len(rows) == 8 + 2
+    assert [int(r.split(",")[4]) for r in rows[1:]] == result["gait_states"]
+    # the GIF has one frame per state: the start and one per step
+    from PIL import Image
+    with Image.open(out / "animation.gif") as gif:
+        assert gif.n_frames == 8 + 1
+    for name in ("trajectory.png", "gait_diagram.png"):
+        assert (out / name).stat().st_size > 1000
+
+
+def test_same_seed_gives_byte_identical_result_files(tmp_path, capsys):
+    for name in ("a", "b"):
+        assert _run(["mcts", "--steps", "6", "--seed", "5", "--out", str(tmp_path / name)], capsys)[0] == 0
+    files = sorted(p.name for p in (tmp_path / "a").iterdir())
+    assert files == sorted(p.name for p in (tmp_path / "b").iterdir())
+    assert {"result.json", "sequence.txt", "coordinates.csv", "animation.gif"} <= set(files)
+    for name in files:
+        a, b = (tmp_path / "a" / name).read_bytes(), (tmp_path / "b" / name).read_bytes()
+        if name == "result.json":  # the measured search time is the one field that may differ
+            ja, jb = json.loads(a), json.loads(b)
+            ja.pop("search_seconds"), jb.pop("search_seconds")
+            assert ja == jb
+            continue
+        assert a == b, name
+
+
+def test_a_previous_run_is_never_overwritten_silently(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert _run(["random", "--steps", "5", "--out", str(out), "--no-animation"], capsys)[0] == 0
+    code, _, err = _run(["random", "--steps", "5", "--out", str(out), "--no-animation"], capsys)
+    assert code == 2 and "previous run" in err and err.count("\n") == 1
+    assert _run(["random", "--steps", "5", "--out", str(out), "--no-animation", "--overwrite"], capsys)[0] == 0
+
+
+def test_default_output_folders_are_new_each_time(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        assert _run(["greedy", "--steps", "5", "--no-animation"], capsys)[0] == 0
+    folders = sorted(p.name for p in (tmp_path / "outputs").iterdir())
+    assert folders == ["greedy_lagged_steps5_seed0", "greedy_lagged_steps5_seed0-2"]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["mcts", "--depth", "0"], "depth"),
+    (["mcts", "--steps", "-3"], "steps"),
+    (["mcts", "--simulations", "0"], "simulations"),
+    (["mcts", "--time-budget", "0"], "time budget"),
+    (["mcts", "--leaf", "oracle"], "leaf"),
+    (["mcts", "--gamma", "1.5"], "gamma"),
+    (["beam", "--width", "0"], "width"),
+    (["greedy", "--score", "psychic"], "score"),
+    (["annealing", "--steps", "5"], "annealing"),
+    (["mcts", "--geometry", "/no/such/layout.txt"], "layout.txt"),
+    (["beam", "--min-attached", "-1"], "min-attached"),
+    (["random", "--fps", "0"], "fps"),
+])
+def test_bad_options_exit_2_with_one_line(argv, needle, capsys, tmp_path):
+    code, _, err = _run(argv + ["--out", str(tmp_path / "x")] if argv[0] != "annealing" else argv, capsys)
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("walker: error:")
+    assert needle in err
+    assert "Traceback" not in err
+
+
+def test_unreadable_geometry_is_named(tmp_path, capsys):
+    bad = tmp_path / "broken.txt"
+    bad.write_text("{ a [1, 2] }\n{ b [3, x] }\n")
+    code, _, err = _run(["mcts", "--geometry", str(bad), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "broken.txt:2" in err
