@@ -4,7 +4,7 @@ The model core (this package) is light to import: numba, matplotlib and gymnasiu
 function that needs them is first used.
 
 >>> import walker
->>> traj = walker.simulate([12, 3, 2, 14])
+>>> traj = walker.simulate([12, 3, 2])
 >>> round(traj.distance_x, 6)
 0.05
 """

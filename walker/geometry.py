@@ -148,7 +148,7 @@ def parse_geometry(text: str, source: str = "<text>", name: str | None = None) -
         if cname is None or cname in "{}[],":
             raise WalkerInputError(f"{source}:{line}: cirrus without a name (found {cname or 'end of file'!r})")
         i += 1
-        expect("[", f"before the coordinates of cirrus {cname!r}")
+        open_line = expect("[", f"before the coordinates of cirrus {cname!r}")
         tx, line = peek()
         x = _number(tx, source, line)
         i += 1
@@ -161,12 +161,12 @@ def parse_geometry(text: str, source: str = "<text>", name: str | None = None) -
         tok, line = peek()
         if tok != "]":
             if tok is None or tok == "}":
-                raise WalkerInputError(f"{source}:{line}: unbalanced '[' in cirrus {cname!r} (missing ']')")
+                raise WalkerInputError(f"{source}:{open_line}: unbalanced '[' in cirrus {cname!r} (missing ']')")
             raise WalkerInputError(f"{source}:{line}: cirrus {cname!r} has more than two coordinates")
         i += 1
         tok, line = peek()
         if tok != "}":
-            raise WalkerInputError(f"{source}:{line}: unbalanced '{{' in cirrus {cname!r} (missing '}}')")
+            raise WalkerInputError(f"{source}:{start_line}: unbalanced '{{' in cirrus {cname!r} (missing '}}')")
         i += 1
         if cname in names:
             first = lines[names.index(cname)]

@@ -1,0 +1,59 @@
+"""Planner quality and speed on the default problem, horizons 20 and 100, seeds 0-9.
+
+    python benchmarks/bench_search.py [--seeds 10]
+
+Prints a markdown table: distance mean +- sd, fraction of the best beam result for the horizon
+(widths 3000 and 10000 agree; see gait_search/reference.py) and the mean search time per plan.
+Search times exclude loading the compiled kernels (numba's disk cache), which every process pays
+once (~0.5 s, see bench_sim.py for whole-command times).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from gait_search.baselines import random_plan
+from gait_search.beam import beam_search, greedy_plan
+from gait_search.domain import Problem
+from gait_search.mcts import MCTSConfig, mcts_plan
+from gait_search.reference import BEST_KNOWN
+
+PLANNERS = {
+    "random legal": lambda p, s: random_plan(p, s),
+    "greedy, immediate reward (the study's)": lambda p, s: greedy_plan(p, "immediate", "lowest", s),
+    "greedy, lagged (default)": lambda p, s: greedy_plan(p, "lagged", "random", s),
+    "beam, width 1000": lambda p, s: beam_search(p, 1000, s),
+    "MCTS, study-like (zero leaf, mean backup, c=1)": lambda p, s: mcts_plan(
+        p, MCTSConfig(leaf="zero", backup="mean", final="value", exploration=1.0), s),
+    "MCTS, mean backup, committed leaf (c=1)": lambda p, s: mcts_plan(
+        p, MCTSConfig(backup="mean", final="value", exploration=1.0), s),
+    "MCTS default (depth 4, 100 sims, committed, max)": lambda p, s: mcts_plan(p, MCTSConfig(), s),
+    "MCTS, greedy leaf": lambda p, s: mcts_plan(p, MCTSConfig(leaf="greedy"), s),
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--horizons", default="20,100")
+    args = ap.parse_args()
+    for fn in PLANNERS.values():  # load every kernel once, outside the timings
+        fn(Problem.make(3), 0)
+    print("| planner | steps | distance (mean ± sd) | fraction of best | search time |")
+    print("|---|---:|---:|---:|---:|")
+    for steps in map(int, args.horizons.split(",")):
+        problem = Problem.make(steps)
+        best = BEST_KNOWN[steps]
+        for name, fn in PLANNERS.items():
+            plans = [fn(problem, seed) for seed in range(args.seeds)]
+            d = np.array([p.distance_x for p in plans])
+            t = np.array([p.search_seconds for p in plans])
+            print(f"| {name} | {steps} | {d.mean():.4f} ± {d.std():.4f} | {d.mean() / best:.2%} | "
+                  f"{t.mean() * 1e3:.1f} ms |", flush=True)
+        print(f"| best known (wide beam) | {steps} | {best:.4f} | 100% | |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,56 @@
+"""Shared helpers for the core tests: golden data under tests/data/ and a CLI runner."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+DATA = Path(__file__).parent / "data"
+PARAM_NAMES = ("eta", "spring_constant", "cirrus_force", "detachment_length")
+
+
+def load_cases() -> list[dict]:
+    return json.loads((DATA / "larson_v5a_cases.json").read_text())
+
+
+def load_noisy_stats() -> dict:
+    return json.loads((DATA / "larson_v4_stats.json").read_text())
+
+
+def angle_diff(a, b) -> np.ndarray:
+    """|a - b| modulo 2*pi, folded into [0, pi]."""
+    d = np.mod(np.asarray(a, dtype=float) - np.asarray(b, dtype=float), 2 * math.pi)
+    return np.minimum(d, 2 * math.pi - d)
+
+
+def geometry_text(names, bases) -> str:
+    return "".join(f"{{ {n} [{float(x)!r}, {float(y)!r}] }}\n" for n, (x, y) in zip(names, np.asarray(bases).tolist()))
+
+
+@pytest.fixture
+def cli(capsys):
+    """``cli(*argv)`` runs ``walker.cli.main(argv)`` and returns ``(rc, stdout, stderr)``."""
+    from walker.cli import main
+
+    def run(*argv):
+        capsys.readouterr()  # drop anything printed before
+        rc = main([str(a) for a in argv])
+        out, err = capsys.readouterr()
+        return rc, out, err
+
+    return run
+
+
+def assert_one_line_error(rc: int, out: str, err: str) -> str:
+    """Exit status 2, nothing on stdout, exactly one line on stderr (no traceback); returns the line."""
+    assert rc == 2, (rc, out, err)
+    assert out == "", out
+    assert err.endswith("\n") and err.count("\n") == 1, repr(err)
+    assert "Traceback" not in err
+    line = err.rstrip("\n")
+    assert line.startswith("walker: error: ") and len(line) > len("walker: error: "), line
+    return line
