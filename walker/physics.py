@@ -81,27 +81,32 @@ def initial_state(bases: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def _move(s, n, eta, eta_rot):
-    """Steps 1-3: move the cell with the forces of the previous step. Returns |d|."""
+def _move(s, n, prm):
+    """Steps 1-4: move the cell with the forces of the previous step, then set the new forces.
+
+    Returns ``|d|``. Step 4 is fused into the rotation loop: cirrus i's new force depends only on
+    its own new base and attachment point and on the new heading, so the arithmetic (and every
+    bit of the result) is that of the four steps done one after the other.
+    """
     bx, by, px, py, fx, fy, md = 3, 3 + n, 3 + 2 * n, 3 + 3 * n, 3 + 4 * n, 3 + 5 * n, 3 + 6 * n
     cx = s[CX]
     cy = s[CY]
     sfx = 0.0
     sfy = 0.0
     tau = 0.0
-    for i in range(n):
+    for i in range(n):  # step 1
         fxi = s[fx + i]
         fyi = s[fy + i]
         sfx += fxi
         sfy += fyi
         tau += (s[bx + i] - cx) * fyi - (s[by + i] - cy) * fxi
-    dx = sfx / eta
-    dy = sfy / eta
+    dx = sfx / prm[PRM_ETA]  # step 2
+    dy = sfy / prm[PRM_ETA]
     cx += dx
     cy += dy
     s[CX] = cx
     s[CY] = cy
-    alpha = tau / eta_rot
+    alpha = tau / prm[PRM_ETA_ROT]  # step 3
     theta = s[THETA] + alpha
     if theta > TWO_PI:
         theta -= TWO_PI
@@ -110,33 +115,27 @@ def _move(s, n, eta, eta_rot):
     s[THETA] = theta
     ca = math.cos(alpha)
     sa = math.sin(alpha)
+    spring = prm[PRM_SPRING]  # step 4 constants
+    hx = prm[PRM_FORCE] * math.cos(theta)
+    hy = prm[PRM_FORCE] * math.sin(theta)
     for i in range(n):
-        moving = s[md + i] != 0.0
         ux = s[bx + i] + dx - cx
         uy = s[by + i] + dy - cy
-        s[bx + i] = cx + ca * ux - sa * uy
-        s[by + i] = cy + sa * ux + ca * uy
-        if moving:
+        nbx = cx + ca * ux - sa * uy
+        nby = cy + sa * ux + ca * uy
+        s[bx + i] = nbx
+        s[by + i] = nby
+        if s[md + i] != 0.0:  # moving: the tip travels with the base, and pushes along the heading
             ux = s[px + i] + dx - cx
             uy = s[py + i] + dy - cy
             s[px + i] = cx + ca * ux - sa * uy
             s[py + i] = cy + sa * ux + ca * uy
-    return math.sqrt(dx * dx + dy * dy)
-
-
-@njit(cache=True, inline="always")
-def _new_forces(s, n, spring, force):
-    """Step 4: forces for the next step, from the modes before this step's command."""
-    bx, by, px, py, fx, fy, md = 3, 3 + n, 3 + 2 * n, 3 + 3 * n, 3 + 4 * n, 3 + 5 * n, 3 + 6 * n
-    hx = force * math.cos(s[THETA])
-    hy = force * math.sin(s[THETA])
-    for i in range(n):
-        if s[md + i] != 0.0:
             s[fx + i] = hx
             s[fy + i] = hy
-        else:
-            s[fx + i] = spring * (s[px + i] - s[bx + i])
-            s[fy + i] = spring * (s[py + i] - s[by + i])
+        else:  # attached: the stretched cirrus pulls the base back towards its attachment point
+            s[fx + i] = spring * (s[px + i] - nbx)
+            s[fy + i] = spring * (s[py + i] - nby)
+    return math.sqrt(dx * dx + dy * dy)
 
 
 @njit(cache=True, inline="always")
@@ -174,8 +173,7 @@ def step_inplace(s, leg, u, prm):
     """
     n = n_cirri_of(s.shape[0])
     x0 = s[CX]
-    _move(s, n, prm[PRM_ETA], prm[PRM_ETA_ROT])
-    _new_forces(s, n, prm[PRM_SPRING], prm[PRM_FORCE])
+    _move(s, n, prm)
     if leg >= 0 and u < prm[PRM_P_SWITCH]:
         _switch(s, n, leg)
     if prm[PRM_RULE_ALL] != 0.0:
@@ -256,8 +254,7 @@ def noisy_walk(s, uniforms, prm, out_xy):
     for t in range(T):
         for i in range(n):
             moving_sum += s[md + i]
-        travelled += _move(s, n, prm[PRM_ETA], prm[PRM_ETA_ROT])
-        _new_forces(s, n, prm[PRM_SPRING], prm[PRM_FORCE])
+        travelled += _move(s, n, prm)
         for i in range(n):
             if s[md + i] != 0.0:
                 if uniforms[t, i] < p10:
