@@ -325,3 +325,14 @@ def test_unreadable_geometry_is_named(tmp_path, capsys):
     bad.write_text("{ a [1, 2] }\n{ b [3, x] }\n")
     code, _, err = _run(["mcts", "--geometry", str(bad), "--out", str(tmp_path / "o")], capsys)
     assert code == 2 and "broken.txt:2" in err
+
+
+def test_result_files_are_ordinary_files_not_owner_only(tmp_path, capsys):
+    import os
+    mask = os.umask(0o022)
+    try:
+        assert _run(["random", "--steps", "4", "--out", str(tmp_path / "r"), "--no-animation"], capsys)[0] == 0
+    finally:
+        os.umask(mask)
+    for name in ("result.json", "sequence.txt", "coordinates.csv", "trajectory.png"):
+        assert (tmp_path / "r" / name).stat().st_mode & 0o777 == 0o644, name

@@ -3,7 +3,7 @@
 Physical state
 --------------
 The whole physical state of an N-cirrus walker is one contiguous float64 vector of length
-``state_size(N) = 3 + 7 N`` (a snapshot is ``state.copy()``; a batch is a ``(B, 3 + 7 N)`` array):
+``walker.layout.state_size(N) = 3 + 7 N`` (a snapshot is ``state.copy()``; a batch is a ``(B, 3 + 7 N)`` array):
 
 =========================  =====================================================
 slice                      content
@@ -48,36 +48,12 @@ from walker.params import (PRM_DETACH, PRM_ETA, PRM_ETA_ROT, PRM_FORCE, PRM_P01,
 TWO_PI = 2.0 * math.pi
 NO_LEG = -1  # "no command" for the 0-based kernels
 
-CX, CY, THETA, HEADER = 0, 1, 2, 3
-
-
-@njit(cache=True, inline="always")
-def state_size(n: int) -> int:
-    return HEADER + 7 * n
+from walker.layout import CX, CY, HEADER, THETA, initial_state, offsets  # noqa: F401  (re-exported)
 
 
 @njit(cache=True, inline="always")
 def n_cirri_of(size: int) -> int:
     return (size - HEADER) // 7
-
-
-def offsets(n: int) -> dict[str, int]:
-    """Python-side names of the state-vector offsets (for readers and tests)."""
-    return {"BX": 3, "BY": 3 + n, "PX": 3 + 2 * n, "PY": 3 + 3 * n, "FX": 3 + 4 * n, "FY": 3 + 5 * n, "MODE": 3 + 6 * n}
-
-
-def initial_state(bases: np.ndarray) -> np.ndarray:
-    """SPEC initial state: ``p_i = b_i``, all attached, no forces, ``c`` = centroid, ``theta = 0``."""
-    bases = np.asarray(bases, dtype=np.float64)
-    n = bases.shape[0]
-    s = np.zeros(3 + 7 * n)
-    s[CX], s[CY] = bases.mean(axis=0)
-    o = offsets(n)
-    s[o["BX"]:o["BX"] + n] = bases[:, 0]
-    s[o["BY"]:o["BY"] + n] = bases[:, 1]
-    s[o["PX"]:o["PX"] + n] = bases[:, 0]
-    s[o["PY"]:o["PY"] + n] = bases[:, 1]
-    return s
 
 
 @njit(cache=True, inline="always")
