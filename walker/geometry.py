@@ -77,7 +77,9 @@ class Geometry:
         return "".join(f"{{ {n} [{x!r}, {y!r}] }}\n" for n, (x, y) in zip(self.names, self.bases.tolist()))
 
     def translated(self, dx: float, dy: float) -> Geometry:
-        return Geometry(self.names, self.bases + np.array([dx, dy]), self.name, "")
+        moved = Geometry(self.names, self.bases + np.array([dx, dy]), self.name)
+        object.__setattr__(moved, "text", moved.to_text())
+        return moved
 
     def to_dict(self) -> dict:
         return {"name": self.name, "n_cirri": self.n_cirri, "digest": self.digest,

@@ -170,10 +170,58 @@ def load_result(path: str | Path) -> dict:
     for key in RESULT_KEYS:
         if key not in data:
             raise WalkerInputError(f"{path}: missing key {key!r}")
-    legs = data["legs"]
-    if not isinstance(legs, list) or not all(isinstance(v, int) for v in legs):
+
+    def numbers(v) -> bool:
+        return isinstance(v, list) and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)
+
+    if not isinstance(data["legs"], list) or not all(isinstance(v, int) and not isinstance(v, bool)
+                                                     for v in data["legs"]):
         raise WalkerInputError(f"{path}: 'legs' must be a list of integers")
+    for key in ("x", "y", "theta"):
+        if not numbers(data[key]):
+            raise WalkerInputError(f"{path}: {key!r} must be a list of numbers")
+    if not isinstance(data["params"], dict):
+        raise WalkerInputError(f"{path}: 'params' must be an object of model parameters")
+    seed = data["seed"]
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise WalkerInputError(f"{path}: 'seed' must be an integer or null")
     return data
+
+
+def replay_result(path: str | Path):
+    """Load a ``result.json`` and re-simulate it: ``(result, geometry, params, states)``.
+
+    ``states`` is the (T+1, S) array of :func:`walker.model.simulate_states`. The replayed centre
+    must match the stored ``x`` to 1e-9 (relative for large values), else the file was made by
+    another model; every problem raises :class:`WalkerInputError` naming the file.
+    """
+    from walker.model import simulate_states
+    from walker.params import WalkerParams
+
+    result = load_result(path)
+    geometry = result_geometry(result, str(path))
+    try:
+        params = WalkerParams(**result["params"])
+    except (TypeError, WalkerInputError) as exc:
+        raise WalkerInputError(f"{path}: 'params': {exc}") from None
+    try:
+        states = simulate_states(result["legs"], geometry, params, seed=result["seed"])
+    except WalkerInputError as exc:
+        raise WalkerInputError(f"{path}: {exc}") from None
+    stored = np.asarray(result["x"], dtype=np.float64)
+    if stored.shape[0] != states.shape[0]:
+        raise WalkerInputError(f"{path}: 'x' holds {stored.shape[0]} values but the {len(result['legs'])} legs "
+                               f"give {states.shape[0]} states")
+    replayed = states[:, 0]
+    err = np.abs(replayed - stored)
+    tol = 1e-9 * np.maximum(1.0, np.abs(stored))
+    if not np.all(err <= tol):
+        t = int(np.argmax(err - tol))
+        raise WalkerInputError(f"{path}: replaying the legs does not reproduce the stored x (step {t}: "
+                               f"{replayed[t]!r} vs {stored[t]!r}); the file was made by another model")
+    if not np.isfinite(replayed).all():
+        raise WalkerInputError(f"{path}: the replayed trajectory is not finite")
+    return result, geometry, params, states
 
 
 def result_geometry(result: dict, source: str = "result.json") -> Geometry:

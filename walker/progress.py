@@ -1,8 +1,9 @@
 """Progress bars on stderr that appear only for work that lasts (rich).
 
-``with progress_bar("mcts", total=100) as advance: ... advance(done, total)`` shows nothing for
-work that ends within ``delay`` seconds and a rich bar (with elapsed and remaining time) after,
-so quick commands print clean output and slow ones show they are alive.
+``with progress_bar("mcts", total=100) as update: ... update(done)`` shows nothing for work that
+ends within ``delay`` seconds and a rich bar (with elapsed and remaining time) after, so quick
+commands print clean output and slow ones show they are alive. Nothing is drawn when stderr is not
+a terminal (logs, pipes, tests).
 """
 
 from __future__ import annotations
@@ -18,9 +19,11 @@ def progress_bar(description: str, total: int | None = None, delay: float = 1.0,
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
         TimeRemainingColumn
 
+    console = Console(stderr=True)
+    enabled = enabled and console.is_terminal  # no live bars into logs and pipes
     progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                         TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[info]}"),
-                        console=Console(stderr=True), transient=False)
+                        console=console, transient=False)
     task = progress.add_task(description, total=total, info="")
     started_at = time.perf_counter()
     shown = False
