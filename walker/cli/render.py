@@ -8,6 +8,7 @@ import typer
 
 from walker.cli import app
 
+
 @app.command()
 def render(
     result: Annotated[Path, typer.Argument(help="A saved result.json (from a planner or `walker search`).",
