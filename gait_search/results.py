@@ -13,6 +13,7 @@ from pathlib import Path
 import walker
 from walker import io
 from walker.gait import encode
+from gait_search.analysis import analyze_plan
 from gait_search.plan import Plan
 from gait_search.reference import reference_record
 
@@ -59,12 +60,7 @@ def write_plan(plan: Plan, out_dir: str | Path, *, animation: bool = True, fps: 
                                      io.format_coordinates_csv(plan.legs, traj.x, traj.y, traj.theta,
                                                                record["gait_states"])),
     }
-    try:
-        from gait_search.analysis import analyze_plan
-    except ModuleNotFoundError:  # pragma: no cover - analysis lands separately
-        analyze_plan = None
-    if analyze_plan is not None:
-        paths["analysis"] = io.write_json(out / "analysis.json", analyze_plan(plan))
+    paths["analysis"] = io.write_json(out / "analysis.json", analyze_plan(plan))
     paths.update(draw_plan(plan, out, animation=animation, fps=fps, progress=progress))
     return paths
 

@@ -54,14 +54,14 @@ _PHYSICS = {
     "geometry_file": (Annotated[Optional[Path], typer.Option(
         "--geometry", help="Cirrus layout file (default: Larson's 14-cirrus layout, built in).",
         rich_help_panel="Model")], None),
-    "eta": (Annotated[Optional[float], typer.Option(help="Translational friction [default: 20].",
+    "eta": (Annotated[Optional[float], typer.Option(help="Translational friction \\[default: 20].",
                                                     rich_help_panel="Model")], None),
     "spring_constant": (Annotated[Optional[float], typer.Option(
-        help="Hooke constant of attached cirri [default: 2].", rich_help_panel="Model")], None),
+        help="Hooke constant of attached cirri \\[default: 2].", rich_help_panel="Model")], None),
     "cirrus_force": (Annotated[Optional[float], typer.Option(
-        help="Propulsive force of a moving cirrus [default: 1].", rich_help_panel="Model")], None),
+        help="Propulsive force of a moving cirrus \\[default: 1].", rich_help_panel="Model")], None),
     "detachment_length": (Annotated[Optional[float], typer.Option(
-        help="Stretch beyond which an attached cirrus lets go [default: 0.5].", rich_help_panel="Model")], None),
+        help="Stretch beyond which an attached cirrus lets go \\[default: 0.5].", rich_help_panel="Model")], None),
     "detachment": (Annotated[DetachmentRule, typer.Option(
         help="Stretch-release rule: only the commanded cirrus, or all.", rich_help_panel="Model")],
         DetachmentRule.commanded),
@@ -140,7 +140,7 @@ _RUN = {
     "seed": (Annotated[int, typer.Option(help="Seed of every random choice (same seed, same files).",
                                          rich_help_panel="Run")], 0),
     "out": (Annotated[Optional[Path], typer.Option(
-        help="Result folder [default: a new folder under outputs/].", rich_help_panel="Run")], None),
+        help="Result folder \\[default: a new folder under outputs/].", rich_help_panel="Run")], None),
     "overwrite": (Annotated[bool, typer.Option(help="Allow --out to hold a previous run.",
                                                rich_help_panel="Run")], False),
     "no_animation": (Annotated[bool, typer.Option(help="Skip animation.gif (the other files are written).",

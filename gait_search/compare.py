@@ -1,0 +1,274 @@
+"""Planner comparison on one horizon: random, greedy, beam, MCTS (and a trained DQN), several seeds each.
+
+The study compared MCTS with DQN and random steps by eye; :func:`run_compare` runs every
+(planner, seed) cell in parallel (the cell engine of :mod:`gait_search.sweep`) and
+:func:`write_compare` writes
+
+* ``compare.csv``: one row per (planner, seed): distance, fraction of the best beam result,
+  search time and the planner's settings (JSON);
+* ``compare_summary.csv``: one row per planner: distance mean, sd (sample), min, max, fraction of
+  the best beam result (mean), search time (mean);
+* ``compare.png``: bar charts of the same (distance mean +- sd, fraction of best, search time).
+
+"Best" is the best distance any beam run reached in this comparison; without beam in the list it
+is the best known distance for the default problem (:mod:`gait_search.reference`), if any. As in
+``sweep.csv``, everything but the timing columns is reproducible from the seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from walker.errors import WalkerInputError
+from gait_search import sweep as _sweep
+
+DEFAULT_PLANNERS = ("random", "greedy", "beam", "mcts")
+KNOWN = ("random", "greedy", "beam", "mcts", "dqn")
+COLORS = {"random": "#8c8c8c", "greedy": "#2a7a3a", "beam": "#1f5fa8", "mcts": "#e8731a", "dqn": "#7a3a9a"}
+
+
+@dataclass
+class CompareResult:
+    """Rows per (planner, seed) and the per-planner summary; ``best`` is the yardstick of fractions."""
+
+    steps: int
+    planners: list[str]
+    seeds: list[int]
+    settings: dict[str, dict]
+    rows: list[dict]
+    best: float | None
+    best_source: str | None
+    interrupted: bool
+    wall_seconds: float
+    summary: list[dict] = field(default_factory=list)
+
+
+def parse_planners(text: str) -> list[str]:
+    names = [p.strip().lower() for p in str(text).split(",") if p.strip()]
+    if not names:
+        raise WalkerInputError("--planners: no planner given")
+    for p in names:
+        if p not in KNOWN:
+            raise WalkerInputError(f"--planners: unknown planner {p!r}; choose from {', '.join(KNOWN)}")
+    if "dqn" in names:
+        raise WalkerInputError("--planners: give the DQN as --dqn MODEL")
+    out = []
+    for p in names:
+        if p not in out:
+            out.append(p)
+    return out
+
+
+def planner_settings(planners, overrides: dict[str, dict] | None = None) -> dict[str, dict]:
+    """Defaults of each planner updated by ``overrides[planner]`` (text or typed values), checked."""
+    overrides = overrides or {}
+    for p in overrides:
+        if p not in planners:
+            raise WalkerInputError(f"--set {p}.NAME=...: {p} is not among the compared planners ({', '.join(planners)})")
+    out = {}
+    for p in planners:
+        s = dict(_sweep.planner_defaults(p))
+        for name, value in overrides.get(p, {}).items():
+            name = name.replace("-", "_")
+            if name == _sweep.HORIZON:
+                raise WalkerInputError("--set: the horizon is --steps, for every planner at once")
+            s[name] = _sweep.convert_setting(p, name, value, "--set")
+        _sweep.check_settings(p, s)
+        out[p] = s
+    return out
+
+
+def run_compare(steps: int = 20, seeds=range(10), planners=DEFAULT_PLANNERS, settings: dict[str, dict] | None = None,
+                dqn_model: str | Path | None = None, geometry=None, params=None, rules=None,
+                workers: int | None = None, progress=None) -> CompareResult:
+    """Run every planner on the same ``steps``-command problem for every seed.
+
+    Args:
+        planners: any of ``random``, ``greedy``, ``beam``, ``mcts`` (in the order of the table).
+        settings: per planner, the settings that differ from the defaults (``{"mcts": {"depth": 6}}``).
+        dqn_model: a trained DQN (``walker train-dqn``): adds the ``dqn`` planner
+            (``gait_search.dqn.play(model, problem, seed)``).
+        workers: worker processes (default ``os.cpu_count()``; 1 = in this process).
+        progress: ``progress(done, total)`` after every finished cell.
+    """
+    from walker.gait import GaitRules
+    from walker.geometry import default_geometry
+    from walker.params import WalkerParams
+    from gait_search.domain import Problem
+    from gait_search.reference import best_known
+
+    t0 = time.perf_counter()
+    if steps < 1:
+        raise WalkerInputError(f"--steps must be >= 1, not {steps}")
+    planners = list(planners)
+    for p in planners:
+        if p not in KNOWN or p == "dqn":
+            raise WalkerInputError(f"unknown planner {p!r}; choose from {', '.join(DEFAULT_PLANNERS)}")
+    all_settings = planner_settings(planners, settings)
+    if dqn_model is not None:
+        model = Path(dqn_model)
+        if not model.exists():
+            raise WalkerInputError(f"--dqn {model}: no such file")
+        _sweep.dqn_play()  # the module must be there before any work starts
+        planners.append("dqn")
+        all_settings["dqn"] = {"model": str(model)}
+    seeds = sorted({int(s) for s in seeds})
+    if not seeds:
+        raise WalkerInputError("--seeds: at least one seed is needed")
+    problem = Problem(geometry or default_geometry(), params or WalkerParams(), rules or GaitRules(), int(steps))
+    tasks = [((p, s), p, all_settings[p], problem, s) for p in planners for s in seeds]
+    results: dict[tuple[str, int], dict] = {}
+    total = len(tasks)
+    if progress is not None:
+        progress(0, total)
+
+    def on_done(key, res):
+        results[key] = res
+        if progress is not None:
+            progress(len(results), total)
+
+    interrupted = _sweep.run_cells(tasks, workers, on_done)
+    beam = [r["distance_x"] for (p, _), r in results.items() if p == "beam"]
+    best, source = None, None
+    if beam and max(beam) > 0:
+        best, source = max(beam), f"best beam result in this comparison (width {all_settings['beam']['width']})"
+    else:
+        known = best_known(problem)
+        if known is not None and known[0] > 0:
+            best, source = known
+    rows = []
+    for p in planners:
+        for s in seeds:
+            r = results.get((p, s))
+            if r is None:
+                continue
+            rows.append({"planner": p, "seed": s, "steps": int(steps), "distance_x": r["distance_x"],
+                         "fraction_of_best": None if best is None else r["distance_x"] / best,
+                         "search_seconds": r["search_seconds"], "settings": all_settings[p]})
+    out = CompareResult(int(steps), planners, seeds, all_settings, rows, best, source, interrupted,
+                        time.perf_counter() - t0)
+    out.summary = summarize(out)
+    return out
+
+
+def _sd(v) -> float:
+    return float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
+
+
+def summarize(result: CompareResult) -> list[dict]:
+    """Per planner: ``n``, distance ``mean``/``sd``/``min``/``max``, ``fraction_mean``/``sd``, ``seconds_mean``."""
+    out = []
+    for p in result.planners:
+        sel = [r for r in result.rows if r["planner"] == p]
+        if not sel:
+            continue
+        d = np.array([r["distance_x"] for r in sel])
+        t = np.array([r["search_seconds"] for r in sel])
+        frac = None if result.best is None else d / result.best
+        out.append({"planner": p, "n": len(sel), "distance_mean": float(d.mean()), "distance_sd": _sd(d),
+                    "distance_min": float(d.min()), "distance_max": float(d.max()),
+                    "fraction_mean": None if frac is None else float(frac.mean()),
+                    "fraction_sd": None if frac is None else _sd(frac),
+                    "seconds_mean": float(t.mean())})
+    return out
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def compare_csv(result: CompareResult) -> str:
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["planner", "seed", "steps", "distance_x", "fraction_of_best", "search_seconds", "settings"])
+    for r in result.rows:
+        w.writerow([r["planner"], r["seed"], r["steps"], _fmt(r["distance_x"]), _fmt(r["fraction_of_best"]),
+                    f"{r['search_seconds']:.6f}", json.dumps(r["settings"], sort_keys=True)])
+    return buf.getvalue()
+
+
+def summary_csv(result: CompareResult) -> str:
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    keys = ["planner", "n", "distance_mean", "distance_sd", "distance_min", "distance_max", "fraction_mean",
+            "fraction_sd", "seconds_mean"]
+    w.writerow(keys + ["best", "best_source"])
+    for s in result.summary:
+        w.writerow([_fmt(s[k]) if k != "seconds_mean" else f"{s[k]:.6f}" for k in keys]
+                   + [_fmt(result.best), result.best_source or ""])
+    return buf.getvalue()
+
+
+def compare_figure(result: CompareResult, path: str | Path) -> Path:
+    """``compare.png``: distance mean +- sd, fraction of the best beam result, search time (log)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from walker.io import atomic_path
+
+    summ = result.summary
+    names = [s["planner"] for s in summ]
+    xs = np.arange(len(summ))
+    colors = [COLORS.get(n, "#555555") for n in names]
+    fig = Figure(figsize=(11, 4.0), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 3)
+    ax = axes[0]
+    bars = ax.bar(xs, [s["distance_mean"] for s in summ], yerr=[s["distance_sd"] for s in summ], color=colors,
+                  capsize=4)
+    ax.bar_label(bars, labels=[f"{s['distance_mean']:.3f}" for s in summ], fontsize=8, padding=2)
+    ax.set_ylabel("distance x(T) − x(0)")
+    ax.set_title("distance (mean ± sd)", fontsize=10)
+    ax = axes[1]
+    if result.best is not None:
+        bars = ax.bar(xs, [s["fraction_mean"] for s in summ], yerr=[s["fraction_sd"] for s in summ], color=colors,
+                      capsize=4)
+        ax.bar_label(bars, labels=[f"{s['fraction_mean']:.1%}" for s in summ], fontsize=8, padding=2)
+        ax.set_ylim(0, 1.12)
+        ax.axhline(1.0, color="#333333", lw=0.8, ls="--")
+        ax.set_title(f"fraction of best ({result.best:.4f})", fontsize=10)
+    else:
+        ax.text(0.5, 0.5, "no reference\n(beam not compared)", ha="center", va="center", transform=ax.transAxes)
+        ax.set_title("fraction of best", fontsize=10)
+    ax.set_ylabel("distance / best")
+    ax = axes[2]
+    bars = ax.bar(xs, [max(s["seconds_mean"], 1e-6) for s in summ], color=colors)
+    ax.bar_label(bars, labels=[f"{s['seconds_mean'] * 1e3:.2g} ms" if s["seconds_mean"] < 1 else
+                               f"{s['seconds_mean']:.2g} s" for s in summ], fontsize=8, padding=2)
+    ax.set_yscale("log")
+    ax.set_ylabel("search time per run (s)")
+    ax.set_title("search time (mean)", fontsize=10)
+    for ax in axes:
+        ax.set_xticks(xs)
+        ax.set_xticklabels(names)
+        ax.grid(True, axis="y", lw=0.4, color="#dddddd")
+        ax.set_axisbelow(True)
+    fig.suptitle(f"planners on {result.steps} steps, {len(result.seeds)} seeds", fontsize=11)
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", metadata={"Software": None})
+    return path
+
+
+def write_compare(result: CompareResult, out_dir: str | Path) -> dict[str, Path]:
+    """Write ``compare.csv``, ``compare_summary.csv`` and ``compare.png`` into ``out_dir``."""
+    from walker.io import write_text
+
+    out = Path(out_dir)
+    paths = {"csv": write_text(out / "compare.csv", compare_csv(result)),
+             "summary": write_text(out / "compare_summary.csv", summary_csv(result))}
+    if result.summary:
+        paths["figure"] = compare_figure(result, out / "compare.png")
+    return paths

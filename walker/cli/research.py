@@ -1,0 +1,315 @@
+"""Research workflows: ``walker sweep``, ``walker compare``, ``walker analyze``.
+
+Each produces a table on stdout and files (CSV and a figure, or ``analysis.json``); the work
+lives in :mod:`gait_search.sweep`, :mod:`gait_search.compare` and :mod:`gait_search.analysis`.
+"""
+
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, List, Optional
+
+import typer
+
+from walker.cli import app
+from walker.cli.common import OutputFormat, physics_options, rules_options
+
+
+class SweepPlanner(str, Enum):
+    mcts = "mcts"
+    beam = "beam"
+    greedy = "greedy"
+    random = "random"
+
+
+def _parse_sets(items, what: str = "--set") -> dict:
+    from gait_search.sweep import parse_assignment
+
+    out = {}
+    for item in items or []:
+        name, value = parse_assignment(item, what)
+        out[name] = value
+    return out
+
+
+def _fmt_time(seconds: float) -> str:
+    return f"{seconds * 1e3:.2f} ms" if seconds < 1.0 else f"{seconds:.2f} s"
+
+
+@app.command()
+@physics_options
+@rules_options
+def sweep(
+    depths: Annotated[Optional[str], typer.Option(
+        help="MCTS depths to sweep, e.g. 1-10 or 1,2,4,8 (shorthand for --vary depth=...); default 1-10.")] = None,
+    steps: Annotated[int, typer.Option(help="Horizon of every run (commands).")] = 15,
+    seeds: Annotated[str, typer.Option(help="Seeds of every value: N = seeds 0..N-1, or a list/range (1,5,9 or 3-7).")] = "10",
+    simulations: Annotated[Optional[int], typer.Option(
+        help="MCTS simulations per step (default 100, the study's).")] = None,
+    planner: Annotated[SweepPlanner, typer.Option(help="The planner whose setting is swept.")] = SweepPlanner.mcts,
+    vary: Annotated[Optional[str], typer.Option(
+        help="The swept setting and its values, NAME=v1,v2,... (any setting of the planner, or steps), "
+             "e.g. exploration=0.5,1,2.")] = None,
+    set_: Annotated[Optional[List[str]], typer.Option(
+        "--set", help="A fixed planner setting NAME=VALUE (repeatable), e.g. --set leaf=zero.")] = None,
+    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: all cores; 1 = no pool).")] = None,
+    out: Annotated[Optional[Path], typer.Option(
+        help="Sweep folder (default: a new folder under outputs/); a sweep.csv there is resumed.")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Discard the cells already in --out/sweep.csv.")] = False,
+    *, geometry, params, rules,
+):
+    """Sweep one planner setting (MCTS depth by default, as the study's Figure 2): sweep.csv and sweep.png.
+
+    Cells run in parallel processes; rerun with the same --out to resume (Ctrl-C keeps finished cells).
+    """
+    from walker.errors import WalkerInputError
+    from walker.io import prepare_out_dir
+    from walker.progress import progress_bar
+    from gait_search.sweep import parse_assignment, parse_list, parse_seeds, run_sweep, setting_names, sweep_figure
+
+    name = planner.value
+    fixed = _parse_sets(set_)
+    if vary is not None:
+        variable, text = parse_assignment(vary, "--vary")
+        values = parse_list(text, "--vary")
+        if depths is not None:
+            if variable == "depth":
+                raise WalkerInputError("give the depths once: --depths or --vary depth=...")
+            depth_values = parse_list(depths, "--depths")
+            if len(depth_values) != 1:
+                raise WalkerInputError(f"one variable at a time: with --vary {variable}=..., --depths is a single "
+                                       "fixed depth")
+            fixed["depth"] = depth_values[0]
+    else:
+        if name != "mcts":
+            example = {"beam": "width=100,300,1000", "greedy": "ties=random,lowest", "random": "steps=10,20,40"}[name]
+            raise WalkerInputError(f"--planner {name} has no depth: say what to sweep with --vary (e.g. --vary {example})")
+        variable, values = "depth", parse_list(depths or "1-10", "--depths")
+    if variable not in setting_names(name):
+        raise WalkerInputError(f"--vary: {name} has no setting {variable!r}; valid names: "
+                               f"{', '.join(setting_names(name))}")
+    if name != "mcts" and depths is not None:
+        raise WalkerInputError(f"--depths is an MCTS setting, not one of {name}'s")
+    if simulations is not None:
+        if name != "mcts":
+            raise WalkerInputError(f"--simulations is an MCTS setting, not one of {name}'s")
+        if variable == "simulations":
+            raise WalkerInputError("--simulations is the swept variable; give its values with --vary only")
+        fixed["simulations"] = simulations
+    elif name == "mcts" and variable != "simulations":
+        fixed.setdefault("simulations", 100)
+    seed_list = parse_seeds(seeds)
+    if steps < 1:
+        raise WalkerInputError(f"--steps must be >= 1, not {steps}")
+    label = f"sweep_{name}_{variable}" + (f"_steps{steps}" if variable != "steps" else "")
+    folder = prepare_out_dir(out, label, overwrite=True, marker="sweep.csv") if out is not None else \
+        prepare_out_dir(None, label, marker="sweep.csv")
+    with progress_bar(f"sweep {variable}", total=len(values) * len(seed_list)) as update:
+        result = run_sweep(name, variable, values, seed_list, steps, fixed, geometry, params, rules, folder,
+                           workers, overwrite, progress=lambda d, t: update(d, t))
+    figure = None
+    if result.cells():
+        figure = sweep_figure(result, folder / "sweep.png")
+    _print_sweep(result)
+    files = f"{result.path}" + (f", {figure}" if figure else "")
+    print(f"sweep: {result.computed + result.skipped} of {len(result.values) * len(result.seeds)} cells "
+          f"({result.computed} computed, {result.skipped} already in sweep.csv) in {result.wall_seconds:.1f} s "
+          f"-> {files}")
+    if result.interrupted:
+        print(f"walker: interrupted: the finished cells are in {result.path}; run the same command with "
+              f"--out {folder} to resume", file=sys.stderr)
+        raise typer.Exit(130)
+
+
+def _print_sweep(result) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from gait_search.sweep import format_value
+
+    table = Table(title=f"{result.planner}: distance vs {result.variable}, {len(result.seeds)} seeds "
+                        "(distance mean ± sd, mean search time)")
+    table.add_column(result.variable, no_wrap=True)
+    for name in ("runs", "distance", "min", "max", "time"):
+        table.add_column(name, justify="right", no_wrap=True)
+    for s in result.summary():
+        table.add_row(format_value(s["value"]), str(s["n"]), f"{s['distance_mean']:.4f} ± {s['distance_sd']:.4f}",
+                      f"{s['distance_min']:.4f}", f"{s['distance_max']:.4f}", _fmt_time(s["seconds_mean"]))
+    Console().print(table)
+
+
+@app.command()
+@physics_options
+@rules_options
+def compare(
+    steps: Annotated[int, typer.Option(help="Horizon of every run (commands).")] = 20,
+    seeds: Annotated[str, typer.Option(help="Seeds of every planner: N = seeds 0..N-1, or a list/range.")] = "10",
+    planners: Annotated[str, typer.Option(help="Planners to compare, in table order.")] = "random,greedy,beam,mcts",
+    dqn: Annotated[Optional[Path], typer.Option(help="A trained DQN model (walker train-dqn) to compare too.")] = None,
+    width: Annotated[Optional[int], typer.Option(help="Beam width (default 1000).")] = None,
+    depth: Annotated[Optional[int], typer.Option(help="MCTS depth (default 4).")] = None,
+    simulations: Annotated[Optional[int], typer.Option(help="MCTS simulations per step (default 100).")] = None,
+    set_: Annotated[Optional[List[str]], typer.Option(
+        "--set", help="Another planner setting PLANNER.NAME=VALUE (repeatable), e.g. --set mcts.leaf=zero.")] = None,
+    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: all cores; 1 = no pool).")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Result folder (default: a new folder under outputs/).")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Allow --out to hold a previous comparison.")] = False,
+    *, geometry, params, rules,
+):
+    """Random, greedy, beam and MCTS (and a trained DQN) on one horizon: table, compare.csv, compare.png."""
+    from walker.errors import WalkerInputError
+    from walker.io import prepare_out_dir
+    from walker.progress import progress_bar
+    from gait_search.compare import parse_planners, run_compare, write_compare
+    from gait_search.sweep import parse_seeds
+
+    names = parse_planners(planners)
+    overrides: dict[str, dict] = {}
+    for item in set_ or []:
+        key, sep, rest = item.partition(".")
+        if not sep or "=" not in rest:
+            raise WalkerInputError(f"--set: expected PLANNER.NAME=VALUE, not {item!r}")
+        overrides.setdefault(key.strip().lower(), {}).update(_parse_sets([rest]))
+    for option, planner, setting, value in (("--width", "beam", "width", width), ("--depth", "mcts", "depth", depth),
+                                            ("--simulations", "mcts", "simulations", simulations)):
+        if value is None:
+            continue
+        if planner not in names:
+            raise WalkerInputError(f"{option} is a {planner} setting, and {planner} is not compared")
+        overrides.setdefault(planner, {})[setting] = value
+    seed_list = parse_seeds(seeds)
+    if steps < 1:
+        raise WalkerInputError(f"--steps must be >= 1, not {steps}")
+    folder = prepare_out_dir(out, f"compare_steps{steps}", overwrite, marker="compare.csv")
+    total = (len(names) + (dqn is not None)) * len(seed_list)
+    with progress_bar("compare", total=total) as update:
+        result = run_compare(steps, seed_list, names, overrides, dqn, geometry, params, rules, workers,
+                             progress=lambda d, t: update(d, t))
+    paths = write_compare(result, folder)
+    _print_compare(result)
+    print(f"compare: {len(result.rows)} runs in {result.wall_seconds:.1f} s -> {paths['csv']}"
+          + (f", {paths['figure']}" if "figure" in paths else ""))
+    if result.interrupted:
+        print(f"walker: interrupted: the finished runs are in {paths['csv']}", file=sys.stderr)
+        raise typer.Exit(130)
+
+
+def _print_compare(result) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"planners on {result.steps} steps, {len(result.seeds)} seeds (distance mean ± sd, "
+                        "fraction of the best, mean search time)")
+    table.add_column("planner", no_wrap=True)
+    for name in ("runs", "distance", "min", "max", "of best", "time"):
+        table.add_column(name, justify="right", no_wrap=True)
+    for s in result.summary:
+        frac = "" if s["fraction_mean"] is None else f"{s['fraction_mean']:.1%}"
+        table.add_row(s["planner"], str(s["n"]), f"{s['distance_mean']:.4f} ± {s['distance_sd']:.4f}",
+                      f"{s['distance_min']:.4f}", f"{s['distance_max']:.4f}", frac, _fmt_time(s["seconds_mean"]))
+    console = Console()
+    console.print(table)
+    if result.best is not None:
+        console.print(f"best = {result.best:.6f} ({result.best_source})")
+
+
+def load_analysis_input(path: Path):
+    """``(result, geometry, trajectory)`` of a saved ``result.json`` (or a folder holding one), replayed."""
+    import numpy as np
+
+    from walker.errors import WalkerInputError
+    from walker.io import load_result, result_geometry
+    from walker.model import simulate
+    from walker.params import WalkerParams
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / "result.json"
+    result = load_result(path)
+    geometry = result_geometry(result, str(path))
+    params = result["params"]
+    if not isinstance(params, dict):
+        raise WalkerInputError(f"{path}: 'params' must be an object of model parameters")
+    try:
+        params = WalkerParams(**params)
+    except (TypeError, WalkerInputError) as exc:
+        raise WalkerInputError(f"{path}: 'params': {exc}") from None
+    seed = result["seed"]
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise WalkerInputError(f"{path}: 'seed' must be an integer or null")
+    try:
+        traj = simulate(result["legs"], geometry, params, seed=seed)
+    except WalkerInputError as exc:
+        raise WalkerInputError(f"{path}: {exc}") from None
+    x = result["x"]
+    if isinstance(x, list) and len(x) == len(traj.x) and all(isinstance(v, (int, float)) for v in x):
+        stored = np.asarray(x, dtype=np.float64)
+        if not np.all(np.abs(traj.x - stored) <= 1e-9 * np.maximum(1.0, np.abs(stored))):
+            raise WalkerInputError(f"{path}: replaying the legs does not reproduce the stored x; the file was made "
+                                   "by another model")
+    else:
+        raise WalkerInputError(f"{path}: 'x' must hold one number per state ({len(traj.x)})")
+    return result, geometry, traj
+
+
+@app.command()
+def analyze(
+    result: Annotated[Path, typer.Argument(help="A result.json (or the folder holding it).")],
+    format: Annotated[OutputFormat, typer.Option("--format", help="text tables or the JSON object.")] = OutputFormat.text,
+    out: Annotated[Optional[Path], typer.Option(help="Also write the analysis to this JSON file.")] = None,
+):
+    """Gait analysis of a saved result: period, duty factors, steady speed, front-to-back index."""
+    from walker.io import dumps_json, write_json
+    from gait_search.analysis import analyze as run_analysis
+
+    record, geometry, traj = load_analysis_input(result)
+    analysis = run_analysis(traj.legs, traj, geometry)
+    analysis["planner"] = record.get("planner")
+    if out is not None:
+        write_json(out, analysis)
+    if format is OutputFormat.json:
+        sys.stdout.write(dumps_json(analysis))
+        return
+    _print_analysis(analysis, str(result))
+
+
+def _print_analysis(a: dict, source: str) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    def num(v, spec=".6f"):
+        return "none" if v is None else format(v, spec)
+
+    t = Table("quantity", "value", title=f"gait analysis: {source}", show_header=False)
+    t.add_row("planner", str(a.get("planner")))
+    t.add_row("steps", str(a["steps"]))
+    t.add_row("distance_x", num(a["distance_x"]))
+    t.add_row("mean speed (distance / step)", num(a["mean_speed"]))
+    if a["period"] is None:
+        t.add_row("period", "none (no periodic tail)")
+    else:
+        t.add_row("period (legs)", str(a["period"]))
+        t.add_row("gait cycle (modes)", str(a["cycle"]))
+        t.add_row("periodic window", f"commands {a['periodic_start']}..{a['periodic_end'] - 1} "
+                                     f"(transient {a['transient_steps']}, {a['periodic_fraction']:.0%} of the gait)")
+        if a["cycle_legs"] is not None:
+            t.add_row("cycle (legs)", " ".join(map(str, a["cycle_legs"])))
+        if a["steady_speed"] is not None:
+            w = a["steady_window"]
+            t.add_row("steady speed", f"{a['steady_speed']:.6f} per step (x[{w[1]}] - x[{w[0]}] over {w[1] - w[0]} steps)")
+    f = a["front_to_back"]
+    if f["index"] is None:
+        t.add_row("front-to-back index", "none" + (" (no gait cycle)" if a["period"] is None else ""))
+    else:
+        order = " ".join(f"{n}+{o}" for n, o in zip(f["release_order"], f["release_offsets"]))
+        t.add_row("front-to-back index", f"{f['index']:+.3f} ({f['direction']}, {f['n_releases']} releases: {order})")
+    console = Console()
+    console.print(t)
+    c = Table("leg", "cirrus", "x", "commands", "per cycle", "releases / cycle", "duty factor", "steady duty",
+              title="cirri (front = larger x)")
+    for r in a["cirri"]:
+        c.add_row(str(r["leg"]), r["name"], f"{r['x']:g}", str(r["commands"]),
+                  "" if r["commands_per_cycle"] is None else str(r["commands_per_cycle"]),
+                  "" if r["releases_per_cycle"] is None else str(r["releases_per_cycle"]),
+                  num(r["duty_factor"], ".2f"), num(r["steady_duty_factor"], ".2f") if a["cycle"] else "")
+    console.print(c)
