@@ -10,8 +10,8 @@ The study compared MCTS with DQN and random steps by eye; :func:`run_compare` ru
   the best beam result (mean), search time (mean);
 * ``compare.png``: bar charts of the same (distance mean +- sd, fraction of best, search time).
 
-"Best" is the best distance any beam run reached in this comparison; without beam in the list it
-is the best known distance for the default problem (:mod:`gait_search.reference`), if any. As in
+"Best" is the larger of the best distance any beam run reached in this comparison and the best
+known distance for the default problem (:mod:`gait_search.reference`, wide beam searches). As in
 ``sweep.csv``, everything but the timing columns is reproducible from the seeds.
 """
 
@@ -102,7 +102,7 @@ def run_compare(steps: int = 20, seeds=range(10), planners=DEFAULT_PLANNERS, set
     from walker.geometry import default_geometry
     from walker.params import WalkerParams
     from gait_search.domain import Problem
-    from gait_search.reference import best_known
+    from gait_search.reference import best_reference
 
     t0 = time.perf_counter()
     if steps < 1:
@@ -136,13 +136,7 @@ def run_compare(steps: int = 20, seeds=range(10), planners=DEFAULT_PLANNERS, set
 
     interrupted = _sweep.run_cells(tasks, workers, on_done)
     beam = [r["distance_x"] for (p, _), r in results.items() if p == "beam"]
-    best, source = None, None
-    if beam and max(beam) > 0:
-        best, source = max(beam), f"best beam result in this comparison (width {all_settings['beam']['width']})"
-    else:
-        known = best_known(problem)
-        if known is not None and known[0] > 0:
-            best, source = known
+    best, source = best_reference(problem, max(beam) if beam else None) or (None, None)
     rows = []
     for p in planners:
         for s in seeds:

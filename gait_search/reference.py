@@ -47,11 +47,17 @@ def best_known(problem: Problem) -> tuple[float, str] | None:
     return None if value is None else (value, SOURCE)
 
 
-def reference_record(problem: Problem, distance: float, beam_best: float | None = None) -> dict | None:
-    """What result files say about optimality: the best known (or a given beam result) and the fraction."""
+def best_reference(problem: Problem, beam_best: float | None = None) -> tuple[float, str] | None:
+    """The larger of the best known distance and a beam result of this run (``beam_best``)."""
     known = best_known(problem)
     if beam_best is not None and (known is None or beam_best > known[0]):
         known = (beam_best, "beam search in this run")
-    if known is None or known[0] <= 0:
+    return known if known is not None and known[0] > 0 else None
+
+
+def reference_record(problem: Problem, distance: float, beam_best: float | None = None) -> dict | None:
+    """What result files say about optimality: the best reference and the fraction of it reached."""
+    ref = best_reference(problem, beam_best)
+    if ref is None:
         return None
-    return {"best_known": known[0], "source": known[1], "fraction_of_best": distance / known[0]}
+    return {"best_known": ref[0], "source": ref[1], "fraction_of_best": distance / ref[0]}

@@ -189,18 +189,13 @@ def make_plan(planner: str, settings: dict, problem, seed):
 
 
 def dqn_play():
-    """``gait_search.dqn.play``; :class:`WalkerInputError` if the DQN module is not there."""
-    import importlib
-
+    """``gait_search.dqn.play``; :class:`WalkerInputError` if torch is not installed."""
     try:
-        dqn = importlib.import_module("gait_search.dqn")
+        from gait_search.dqn import play
     except ModuleNotFoundError as exc:
-        if exc.name and exc.name.startswith("gait_search.dqn"):
-            raise WalkerInputError("--dqn needs the DQN module") from None
+        if exc.name == "torch":
+            raise WalkerInputError("--dqn needs torch (pip install torch==2.13.0)") from None
         raise
-    play = getattr(dqn, "play", None)
-    if play is None:
-        raise WalkerInputError("--dqn needs the DQN module (gait_search.dqn has no play())")
     return play
 
 

@@ -184,9 +184,10 @@ def test_compare_dqn_errors(cli, tmp_path, monkeypatch):
     line = assert_one_line_error(*cli("compare", "--dqn", tmp_path / "none.pt", "--out", tmp_path / "a"))
     assert "no such file" in line
     (tmp_path / "m.pt").write_bytes(b"")
-    monkeypatch.setitem(sys.modules, "gait_search.dqn", None)  # import fails: the module is missing
+    monkeypatch.delitem(sys.modules, "gait_search.dqn", raising=False)
+    monkeypatch.setitem(sys.modules, "torch", None)  # torch is not installed: importing it fails
     line = assert_one_line_error(*cli("compare", "--dqn", tmp_path / "m.pt", "--out", tmp_path / "b"))
-    assert "--dqn needs the DQN module" in line
+    assert "--dqn needs torch" in line
 
 
 # -- analysis ----------------------------------------------------------------------------------------------

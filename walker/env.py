@@ -27,7 +27,7 @@ from walker import physics
 from walker.errors import WalkerInputError
 from walker.gait import GaitRules
 from walker.geometry import Geometry, default_geometry
-from walker.params import PRM_DETACH, PRM_ETA, PRM_ETA_ROT, PRM_P_SWITCH, WalkerParams
+from walker.params import PRM_ETA, PRM_ETA_ROT, PRM_P_SWITCH, WalkerParams
 
 REWARD_AXES = ("x", "heading")
 _BIG = float(np.finfo(np.float32).max)
@@ -177,12 +177,6 @@ class _Core:
         self.action_space = spaces.Discrete(self.n_actions)
         self.min_attached = int(self.rules.min_attached)
         self.no_repeat = bool(self.rules.no_repeat)
-
-    def settings(self) -> dict:
-        """The arguments that rebuild this environment (JSON-able)."""
-        return {"geometry": self.geometry.name, "geometry_digest": self.geometry.digest,
-                "params": self.params.to_dict(), "rules": self.rules.to_dict(), "noop": self.noop,
-                "reward": self.reward, "penalty": self.penalty, "max_episode_steps": self.max_episode_steps}
 
     # -- start states ------------------------------------------------------------------------------
     def random_modes(self, rng: np.random.Generator) -> np.ndarray:
@@ -334,6 +328,10 @@ class EuplotesEnv(gym.Env):
     * ``state``: a whole state vector (layout in :mod:`walker.physics`); ``previous_leg``: the
       1-based leg commanded last (for the no-repeat rule).
 
+    ``reset_options`` (an argument) holds default options for every reset, e.g.
+    ``gymnasium.make("walker/Euplotes-v0", reset_options={"random_modes": True})``; those given
+    to ``reset`` take precedence.
+
     ## Episode end
 
     Truncated after ``max_episode_steps`` steps (default 200; ``None``: never). Terminated when
@@ -349,6 +347,7 @@ class EuplotesEnv(gym.Env):
     * ``reward``: ``"x"`` or ``"heading"``.
     * ``penalty``: the study's penalty mode (0 = off).
     * ``max_episode_steps``: episode length.
+    * ``reset_options``: default options of ``reset`` (vector envs: also of their autoresets).
     * ``render_mode``: ``None`` or ``"rgb_array"`` (a frame of :func:`walker.render.render_rgb`).
 
     ## Info
@@ -374,11 +373,13 @@ class EuplotesEnv(gym.Env):
 
     def __init__(self, geometry: Geometry | None = None, params: WalkerParams | None = None,
                  rules: GaitRules | None = None, *, noop: bool = False, reward: str = "x", penalty: float = 0.0,
-                 max_episode_steps: int | None = 200, render_mode: str | None = None,
-                 render_size: tuple[int, int] = (480, 360)):
+                 max_episode_steps: int | None = 200, reset_options: dict | None = None,
+                 render_mode: str | None = None, render_size: tuple[int, int] = (480, 360)):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise WalkerInputError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
         self.core = core = _Core(geometry, params, rules, noop, reward, penalty, max_episode_steps)
+        _check_options(reset_options)
+        self.reset_options = dict(reset_options or {})
         self.observation_space = core.observation_space
         self.action_space = core.action_space
         self.render_mode = render_mode
@@ -429,6 +430,7 @@ class EuplotesEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         _check_options(options)
+        options = {**self.reset_options, **(options or {})}
         core = self.core
         s = core.start_state(self.np_random, bool(_option(options, "random_modes", False)),
                              _option(options, "random_heading", False), _option(options, "state", None))
@@ -492,8 +494,8 @@ class EuplotesVectorEnv(VectorEnv):
     ``step`` (with Gymnasium's ``_key`` masks). Autoreset: Gymnasium's default ``NEXT_STEP`` (the
     step after an episode ends resets that walker, ignoring its action, with reward 0) or
     ``SAME_STEP`` (reset at once; ``info["final_obs"]`` and ``info["final_info"]`` hold the last
-    observation and info). Reproducible from ``reset(seed=...)``: one generator drives every
-    walker's random start.
+    observation and info). Autoresets use ``reset_options``. Reproducible from
+    ``reset(seed=...)``: one generator drives every walker's random start.
 
     >>> import gymnasium, walker
     >>> envs = gymnasium.make_vec("walker/Euplotes-v0", num_envs=4)
@@ -506,8 +508,8 @@ class EuplotesVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, geometry: Geometry | None = None, params: WalkerParams | None = None,
                  rules: GaitRules | None = None, *, noop: bool = False, reward: str = "x", penalty: float = 0.0,
-                 max_episode_steps: int | None = 200, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-                 render_mode: str | None = None):
+                 max_episode_steps: int | None = 200, reset_options: dict | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_mode: str | None = None):
         if int(num_envs) != num_envs or num_envs < 1:
             raise WalkerInputError(f"num_envs must be a positive integer, not {num_envs!r}")
         if render_mode is not None:
@@ -517,6 +519,8 @@ class EuplotesVectorEnv(VectorEnv):
             raise WalkerInputError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, not {mode}")
         self.metadata = dict(self.metadata, autoreset_mode=mode)
         self.core = core = _Core(geometry, params, rules, noop, reward, penalty, max_episode_steps)
+        _check_options(reset_options)
+        self.reset_options = dict(reset_options or {})
         self.num_envs = B = int(num_envs)
         self.render_mode = None
         self.single_observation_space = core.observation_space
@@ -578,6 +582,7 @@ class EuplotesVectorEnv(VectorEnv):
         if seed is not None:
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seed)
         _check_options(options)
+        options = {**self.reset_options, **(options or {})}
         mask = _option(options, "reset_mask", None)
         rows = range(self.num_envs) if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool)).tolist()
         if mask is not None and len(np.asarray(mask)) != self.num_envs:
@@ -603,7 +608,7 @@ class EuplotesVectorEnv(VectorEnv):
         states = self.states
         if resetting.size:  # NEXT_STEP: these walkers restart now; their actions are ignored
             keep = np.flatnonzero(~self._done)
-            self._reset_rows(resetting.tolist(), None)
+            self._reset_rows(resetting.tolist(), self.reset_options)
         else:
             keep = None
         if keep is None:
@@ -644,7 +649,7 @@ class EuplotesVectorEnv(VectorEnv):
                 if not key.startswith("_"):
                     final_info[key] = value.copy()
                     final_info["_" + key] = done.copy()
-            self._reset_rows(rows.tolist(), None)
+            self._reset_rows(rows.tolist(), self.reset_options)
             obs = self._obs.copy()
             infos = self._infos()
             infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()

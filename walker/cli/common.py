@@ -143,7 +143,7 @@ _RUN = {
         help="Result folder \\[default: a new folder under outputs/].", rich_help_panel="Run")], None),
     "overwrite": (Annotated[bool, typer.Option(help="Allow --out to hold a previous run.",
                                                rich_help_panel="Run")], False),
-    "no_animation": (Annotated[bool, typer.Option(help="Skip animation.gif (the other files are written).",
+    "no_animation": (Annotated[bool, typer.Option("--no-animation", help="Skip animation.gif (the other files are written).",
                                                   rich_help_panel="Run")], False),
     "fps": (Annotated[int, typer.Option(help="Animation frames per second.", rich_help_panel="Run")], 10),
 }

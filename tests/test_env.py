@@ -1,0 +1,365 @@
+"""The Gymnasium environment ``walker/Euplotes-v0`` (walker.env): API, observation, masks, vector envs."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+import walker
+from walker import physics
+from walker.env import EuplotesEnv, EuplotesVectorEnv
+from walker.errors import WalkerInputError
+from walker.gait import GaitRules
+from walker.params import WalkerParams
+
+N = 14
+ID = "walker/Euplotes-v0"
+
+
+def _random_legal(rng, mask):
+    return int(rng.choice(np.flatnonzero(mask)))
+
+
+def _layout(n=N):
+    return {"modes": slice(0, n), "sx": slice(n, 2 * n), "sy": slice(2 * n, 3 * n), "cos": 3 * n, "sin": 3 * n + 1,
+            "prev": slice(3 * n + 2, 4 * n + 2), "dx": 4 * n + 2, "dy": 4 * n + 3, "rot": 4 * n + 4}
+
+
+# -- API ------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("noop", [False, True])
+def test_check_env_passes_without_warnings(noop):
+    env = gymnasium.make(ID, noop=noop, render_mode="rgb_array")
+    assert env.action_space == gymnasium.spaces.Discrete(N + 1 if noop else N)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_make_after_import_walker_and_docstring_example():
+    env = gymnasium.make(ID)
+    assert isinstance(env.unwrapped, EuplotesEnv)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (4 * N + 5,) and obs.dtype == np.float32
+    for leg in (12, 3, 2):
+        obs, reward, terminated, truncated, info = env.step(leg - 1)
+    assert info["distance"] == pytest.approx(walker.simulate([12, 3, 2]).distance_x, abs=1e-12)
+    for key in ("action_mask", "rule_broken", "gait_state", "distance", "step"):
+        assert key in info
+    assert EuplotesEnv.__doc__ and all(h in EuplotesEnv.__doc__ for h in
+                                       ("Action space", "Observation space", "Rewards", "Starting state",
+                                        "Episode end", "Arguments", "Example"))
+
+
+def test_rewards_follow_the_simulator_exactly():
+    rng = np.random.default_rng(3)
+    env = EuplotesEnv(max_episode_steps=None)
+    obs, info = env.reset(seed=1)
+    legs, rewards = [], []
+    for _ in range(150):
+        a = _random_legal(rng, info["action_mask"])
+        obs, r, term, trunc, info = env.step(a)
+        legs.append(a + 1)
+        rewards.append(r)
+    traj = walker.simulate(legs)
+    assert np.allclose(np.cumsum(rewards), traj.x[1:] - traj.x[0], atol=1e-9)
+    assert info["gait_state"] == traj.gait_states[-1]
+    assert np.array_equal(env.state, walker.simulate_states(legs)[-1])
+
+
+def test_truncation_and_render():
+    env = EuplotesEnv(max_episode_steps=5, render_mode="rgb_array", render_size=(320, 240))
+    obs, info = env.reset(seed=0)
+    flags = []
+    for t in range(5):
+        obs, r, term, trunc, info = env.step(_random_legal(np.random.default_rng(t), info["action_mask"]))
+        flags.append((term, trunc))
+    assert flags == [(False, False)] * 4 + [(False, True)]
+    frame = env.render()
+    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 0
+
+
+def test_bad_arguments_raise_input_errors():
+    with pytest.raises(WalkerInputError):
+        EuplotesEnv(reward="y")
+    with pytest.raises(WalkerInputError):
+        EuplotesEnv(penalty=-1)
+    with pytest.raises(WalkerInputError):
+        EuplotesEnv(max_episode_steps=0)
+    with pytest.raises(WalkerInputError):
+        EuplotesEnv(render_mode="human")
+    env = EuplotesEnv()
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.step(0)
+    env.reset(seed=0)
+    with pytest.raises(WalkerInputError):
+        env.step(N)  # no no-op without noop=True
+    with pytest.raises(WalkerInputError):
+        env.reset(options={"random_mode": True})
+    with pytest.raises(WalkerInputError):
+        env.reset(options={"state": np.zeros(5)})
+
+
+# -- observation ----------------------------------------------------------------------------------------
+
+def _pending_world(obs, theta, length):
+    L = _layout()
+    c, s = math.cos(theta), math.sin(theta)
+    dx, dy = obs[L["dx"]] * length, obs[L["dy"]] * length
+    return c * dx - s * dy, s * dx + c * dy
+
+
+def test_observation_is_the_state_in_the_cell_frame():
+    rng = np.random.default_rng(0)
+    env = EuplotesEnv(max_episode_steps=None)
+    obs, info = env.reset(seed=0, options={"random_modes": True, "random_heading": True})
+    L, o = _layout(), physics.offsets(N)
+    for t in range(120):
+        a = _random_legal(rng, info["action_mask"])
+        obs, r, term, trunc, info = env.step(a)
+        s = env.state
+        theta = s[physics.THETA]
+        modes = s[o["MODE"]:o["MODE"] + N]
+        assert np.array_equal(obs[L["modes"]], modes.astype(np.float32))
+        ex = s[o["PX"]:o["PX"] + N] - s[o["BX"]:o["BX"] + N]
+        ey = s[o["PY"]:o["PY"] + N] - s[o["BY"]:o["BY"] + N]
+        along = (math.cos(theta) * ex + math.sin(theta) * ey) / 0.5
+        across = (-math.sin(theta) * ex + math.cos(theta) * ey) / 0.5
+        assert np.allclose(obs[L["sx"]], np.where(modes == 0, along, 0), atol=1e-5)
+        assert np.allclose(obs[L["sy"]], np.where(modes == 0, across, 0), atol=1e-5)
+        assert obs[L["cos"]] == pytest.approx(math.cos(theta), abs=1e-6)
+        assert obs[L["sin"]] == pytest.approx(math.sin(theta), abs=1e-6)
+        prev = np.zeros(N, np.float32)
+        prev[a] = 1
+        assert np.array_equal(obs[L["prev"]], prev)
+        assert obs in env.observation_space
+        # the pending motion is exactly the next step's displacement, whatever is commanded now
+        probe = s.copy()
+        x0, y0 = probe[0], probe[1]
+        physics.step_inplace(probe, int(rng.integers(-1, N)), 0.0, env.core.prm)
+        px, py = _pending_world(obs, theta, 0.5)
+        assert probe[0] - x0 == pytest.approx(px, abs=1e-6)
+        assert probe[1] - y0 == pytest.approx(py, abs=1e-6)
+
+
+def test_observation_is_markov_across_histories():
+    """Two gaits ending in the same observation continue with the same rewards."""
+    env_a, env_b = EuplotesEnv(max_episode_steps=None), EuplotesEnv(max_episode_steps=None)
+    # b reaches the same modes through an extra detour, but with other stretches: observations differ
+    oa, _ = env_a.reset(seed=0)
+    ob, _ = env_b.reset(seed=0)
+    for leg in (12, 3, 2, 14):
+        oa, *_ = env_a.step(leg - 1)
+    for leg in (12, 5, 3, 5, 2, 14):
+        ob, *_ = env_b.step(leg - 1)
+    assert np.array_equal(oa[:N], ob[:N]) and not np.allclose(oa, ob)
+    # the same state restored into a fresh env gives the same observation and the same future
+    env_c = EuplotesEnv(max_episode_steps=None)
+    oc, _ = env_c.reset(options={"state": env_a.state.copy(), "previous_leg": 14})
+    ob2, _ = EuplotesEnv().reset(options={"state": env_a.state.copy(), "previous_leg": 14})
+    assert np.array_equal(oc, oa) and np.array_equal(ob2, oa)
+    for leg in (5, 7, 1, 9, 4):
+        ra = env_a.step(leg - 1)[1]
+        rc = env_c.step(leg - 1)[1]
+        assert ra == rc
+
+
+def test_heading_reward_is_rotation_invariant():
+    legs = [12, 3, 2, 14, 5, 9, 1, 7, 11, 4, 13, 6] * 4
+    ref = EuplotesEnv(max_episode_steps=None)
+    ref.reset(seed=0)
+    expected = [ref.step(leg - 1)[1] for leg in legs]
+    for seed in range(3):
+        env = EuplotesEnv(reward="heading", max_episode_steps=None)
+        obs, _ = env.reset(seed=seed, options={"random_heading": True})
+        assert env.state[physics.THETA] != 0.0
+        assert obs[3 * N] == pytest.approx(1.0) and obs[3 * N + 1] == pytest.approx(0.0, abs=1e-7)
+        got = [env.step(leg - 1)[1] for leg in legs]
+        assert np.allclose(got, expected, atol=1e-9)
+
+
+def test_random_starts_respect_the_rules_and_are_seeded():
+    env = EuplotesEnv(rules=GaitRules(5, True))
+    first = None
+    for k in range(200):
+        obs, info = env.reset(seed=k, options={"random_modes": True, "random_heading": 0.3})
+        assert N - obs[:N].sum() >= 5
+        assert abs(env.state[physics.THETA]) <= 0.3
+        if k == 0:
+            first = obs.copy()
+    assert np.array_equal(env.reset(seed=0, options={"random_modes": True, "random_heading": 0.3})[0], first)
+
+
+# -- masks ------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("rules", [GaitRules(), GaitRules(3, False), GaitRules(6, True), GaitRules.none()])
+@pytest.mark.parametrize("noop", [False, True])
+def test_masks_forbid_exactly_the_rule_breaking_commands(rules, noop):
+    rng = np.random.default_rng(7)
+    env = EuplotesEnv(rules=rules, noop=noop, max_episode_steps=None)
+    obs, info = env.reset(seed=0, options={"random_modes": True})
+    prev = None
+    for t in range(400):
+        modes = obs[:N].astype(int)
+        attached = N - modes.sum()
+        expected = []
+        for k in range(N):
+            after = attached + (1 if modes[k] else -1)
+            breaks = after < rules.min_attached or (rules.no_repeat and prev == k)
+            expected.append(0 if breaks else 1)
+        if noop:
+            expected.append(1)
+        assert info["action_mask"].tolist() == expected
+        assert info["action_mask"].dtype == np.int8
+        gs = walker.gait.encode(modes)
+        assert tuple(bool(v) for v in info["action_mask"][:N]) == rules.legal_mask(gs, prev + 1 if prev is not None
+                                                                                     else None, N)
+        # take any action (legal or not): the flag says whether it was forbidden
+        a = int(rng.integers(env.action_space.n)) if t % 3 == 0 else _random_legal(rng, info["action_mask"])
+        was_legal = bool(info["action_mask"][a])
+        obs, r, term, trunc, info = env.step(a)
+        assert info["rule_broken"] == (not was_legal)
+        prev = a if a < N else None
+
+
+def test_penalty_mode_charges_rule_breaking_steps():
+    plain = EuplotesEnv(rules=GaitRules(3, True), max_episode_steps=None)
+    pen = EuplotesEnv(rules=GaitRules(3, True), penalty=5.0, max_episode_steps=None)
+    plain.reset(seed=0)
+    pen.reset(seed=0)
+    # legs 1..12 release one cirrus each (2 attached after leg 12: charged); leg 1 re-attaches (3 attached,
+    # not a repeat: free); leg 1 again repeats and leaves 2 attached (charged once); 13 and 14 leave 1, 0
+    legs = list(range(1, 13)) + [1, 1, 13, 14]
+    expected = [0.0] * 11 + [5.0] + [0.0, 5.0, 5.0, 5.0]
+    charged = []
+    for leg in legs:
+        _, r0, *_ = plain.step(leg - 1)
+        _, r1, term, _, info = pen.step(leg - 1)
+        assert not term
+        charged.append(round(r0 - r1, 9))
+    assert charged == expected
+
+
+def test_no_legal_command_terminates():
+    g = walker.parse_geometry("{a [0, 0]} {b [1, 0]} {c [0, 1]}")
+    env = EuplotesEnv(g)
+    obs, info = env.reset(seed=0)
+    assert not info["action_mask"].any()  # three cirri, all must stay attached
+    obs, r, term, trunc, info = env.step(0)
+    assert term and info["rule_broken"]
+    env = EuplotesEnv(g, noop=True)
+    obs, info = env.reset(seed=0)
+    assert info["action_mask"].tolist() == [0, 0, 0, 1]
+    assert not env.step(3)[2]
+
+
+def test_noop_commands_nothing_and_clears_the_previous_leg():
+    env = EuplotesEnv(noop=True, max_episode_steps=None)
+    obs, info = env.reset(seed=0)
+    env.step(11)
+    obs, r, term, trunc, info = env.step(N)
+    assert env.previous_leg is None and not obs[3 * N + 2:4 * N + 2].any()
+    assert info["action_mask"][11] == 1  # leg 12 may be commanded again after a no-op
+    traj = walker.simulate([12, 0])
+    assert info["distance"] == pytest.approx(traj.distance_x, abs=1e-12)
+
+
+# -- determinism and vector envs --------------------------------------------------------------------------
+
+def _transitions(env, seed, n=1000):
+    rng = np.random.default_rng(seed)
+    obs, info = env.reset(seed=seed, options={"random_modes": True, "random_heading": True})
+    out = []
+    for _ in range(n):
+        a = _random_legal(rng, info["action_mask"])
+        nxt, r, term, trunc, info = env.step(a)
+        out.append((obs, a, r, nxt, info["action_mask"]))
+        obs = nxt
+        if term or trunc:
+            obs, info = env.reset(options={"random_modes": True, "random_heading": True})
+    return out
+
+
+def test_same_seed_same_first_1000_transitions():
+    a = _transitions(EuplotesEnv(params=WalkerParams(p_switch=0.8)), 5)
+    b = _transitions(EuplotesEnv(params=WalkerParams(p_switch=0.8)), 5)
+    c = _transitions(EuplotesEnv(params=WalkerParams(p_switch=0.8)), 6)
+    for x, y in zip(a, b):
+        assert np.array_equal(x[0], y[0]) and x[1] == y[1] and x[2] == y[2] and np.array_equal(x[3], y[3])
+    assert any(not np.array_equal(x[0], y[0]) for x, y in zip(a, c))
+
+
+def test_vector_env_rows_equal_single_envs():
+    B = 5
+    venv = EuplotesVectorEnv(B, max_episode_steps=None)
+    starts = [EuplotesEnv().core.start_state(np.random.default_rng(k), random_modes=True, random_heading=True)
+              for k in range(B)]
+    obs, info = venv.reset(seed=0, options={"state": np.array(starts)})
+    singles = [EuplotesEnv(max_episode_steps=None) for _ in range(B)]
+    single_obs = [e.reset(options={"state": s})[0] for e, s in zip(singles, starts)]
+    assert np.array_equal(obs, np.array(single_obs))
+    rng = np.random.default_rng(1)
+    masks = info["action_mask"]
+    for t in range(200):
+        acts = np.array([_random_legal(rng, m) for m in masks])
+        obs, rew, term, trunc, info = venv.step(acts)
+        for b, e in enumerate(singles):
+            o, r, *_ , inf = e.step(int(acts[b]))
+            assert np.array_equal(o, obs[b]) and r == rew[b]
+            assert np.array_equal(inf["action_mask"], info["action_mask"][b])
+        masks = info["action_mask"]
+
+
+def test_make_vec_sync_and_vector_entry_point():
+    sync = gymnasium.make_vec(ID, num_envs=3, vectorization_mode="sync", max_episode_steps=4)
+    fast = gymnasium.make_vec(ID, num_envs=3, max_episode_steps=4)
+    assert isinstance(fast.unwrapped, EuplotesVectorEnv)
+    o1, i1 = sync.reset(seed=0)
+    o2, i2 = fast.reset(seed=0)
+    assert np.array_equal(o1, o2) and np.array_equal(i1["action_mask"], i2["action_mask"])
+    for t in range(6):  # both autoreset on the next step (gymnasium's default)
+        acts = np.array([t % N, (t + 3) % N, (t + 7) % N])
+        r1 = sync.step(acts)
+        r2 = fast.step(acts)
+        assert np.array_equal(r1[0], r2[0]) and np.allclose(r1[1], r2[1])
+        assert np.array_equal(r1[2], r2[2]) and np.array_equal(r1[3], r2[3])
+    sync.close()
+    fast.close()
+
+
+def test_vector_env_same_step_autoreset_and_partial_reset():
+    venv = EuplotesVectorEnv(2, max_episode_steps=3, autoreset_mode=AutoresetMode.SAME_STEP)
+    obs, info = venv.reset(seed=0)
+    for t in range(3):
+        obs, rew, term, trunc, info = venv.step(np.array([11, 2 + t]))
+    assert trunc.all() and "final_obs" in info and info["_final_obs"].all()
+    assert info["final_obs"][0][11] == 1.0  # the final observation still shows leg 12 moving
+    assert np.array_equal(obs[0], venv.reset(seed=0)[0][0])  # already reset to the start
+    venv.step(np.array([0, 1]))
+    obs, info = venv.reset(options={"reset_mask": np.array([True, False])})
+    assert info["step"].tolist() == [0, 1]
+    with pytest.raises(WalkerInputError):
+        venv.step(np.array([0, 99]))
+
+
+def test_reset_options_are_the_default_of_resets_and_autoresets():
+    env = gymnasium.make(ID, reset_options={"random_modes": True})
+    obs, _ = env.reset(seed=0)
+    assert obs[:N].any()
+    assert not env.reset(seed=0, options={"random_modes": False})[0][:N].any()
+    venv = EuplotesVectorEnv(3, max_episode_steps=2, reset_options={"random_modes": True},
+                             autoreset_mode=AutoresetMode.SAME_STEP)
+    obs, _ = venv.reset(seed=1)
+    assert obs[:, :N].any(axis=1).all()
+    for _ in range(2):
+        obs, *_ = venv.step(np.zeros(3, np.int64) + 13)
+    assert obs[:, :N].any(axis=1).all()  # autoreset to random modes again
+    with pytest.raises(WalkerInputError):
+        EuplotesVectorEnv(2, reset_options={"bogus": 1})
