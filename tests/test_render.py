@@ -169,7 +169,7 @@ def test_animation_rejects_bad_input(states, geometry, tmp_path):
 
 
 def test_mp4(states, geometry, tmp_path):
-    pytest.importorskip("imageio_ffmpeg")
+    import imageio_ffmpeg  # noqa: F401  (in the test extra: MP4 is tested, never skipped)
     from walker.render import save_animation
 
     p = save_animation(states, geometry, tmp_path / "a.mp4", legs=GAIT * 3, fps=10)
@@ -267,7 +267,7 @@ def test_cli_render_out_and_stochastic_replay(tmp_path, capsys):
 
 
 def test_cli_render_mp4(tmp_path, capsys):
-    pytest.importorskip("imageio_ffmpeg")
+    import imageio_ffmpeg  # noqa: F401  (in the test extra: MP4 is tested, never skipped)
     res = _write_result(tmp_path / "result.json", GAIT)
     rc, out, err = _run(capsys, "render", res, "-o", tmp_path / "a.mp4")
     assert rc == 0, err
