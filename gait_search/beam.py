@@ -22,6 +22,7 @@ from numba import njit
 from walker.errors import WalkerInputError
 from walker.physics import CX
 from gait_search.domain import Problem, domain_committed, domain_legal, domain_step
+from gait_search.options import GREEDY_SCORES, TIE_RULES
 from gait_search.plan import Plan, execute
 from gait_search.rng import make_rng, randint
 
@@ -114,10 +115,6 @@ def beam_search(problem: Problem, width: int = 1000, seed: int | None = 0, progr
     if width < 1:
         raise WalkerInputError(f"beam width must be >= 1, not {width}")
     return _plan(problem, "beam", {"width": int(width)}, int(width), 2, True, seed, progress)
-
-
-GREEDY_SCORES = ("lagged", "immediate")
-TIE_RULES = ("random", "lowest")
 
 
 def greedy_plan(problem: Problem, score: str = "lagged", ties: str = "random", seed: int | None = 0,

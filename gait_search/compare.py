@@ -209,7 +209,7 @@ def compare_figure(result: CompareResult, path: str | Path) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from walker.io import atomic_path
+    from walker.io import save_figure
 
     summ = result.summary
     names = [s["planner"] for s in summ]
@@ -250,10 +250,7 @@ def compare_figure(result: CompareResult, path: str | Path) -> Path:
         ax.set_axisbelow(True)
     fig.suptitle(f"planners on {result.steps} steps, {len(result.seeds)} seeds", fontsize=11)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", metadata={"Software": None})
-    return path
+    return save_figure(fig, path)
 
 
 def write_compare(result: CompareResult, out_dir: str | Path) -> dict[str, Path]:

@@ -869,9 +869,7 @@ def plot_training(history: list[dict], path: str | Path, best_known: float | Non
     ax.legend(fontsize=8, loc="lower right")
     fig.suptitle("DQN training")
     fig.tight_layout()
-    with wio.atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    return Path(path)
+    return wio.save_figure(fig, path)
 
 
 def plot_visits(visits: dict[int, int], n_cirri: int, path: str | Path, min_attached: int = 0,
@@ -930,9 +928,7 @@ def plot_visits(visits: dict[int, int], n_cirri: int, path: str | Path, min_atta
     fig.suptitle(title or (f"gait states visited in training: {reached} of 2^{n} = {total} ({reached / total:.1%}); "
                            f"{allowed} keep >= {min_attached} attached"), fontsize=10)
     fig.tight_layout()
-    with wio.atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    return Path(path)
+    return wio.save_figure(fig, path)
 
 
 def _visit_cmap():

@@ -44,15 +44,13 @@ from numba import njit
 from walker.errors import WalkerInputError
 from walker.physics import step_inplace
 from gait_search.domain import Problem, domain_committed, domain_legal, domain_step
+from gait_search.options import BACKUPS, FINAL_CHOICES, LEAF_MODES
 from gait_search.plan import Plan, execute, world_draws
 from gait_search.rng import make_rng, randint, uniform
 
 PARENT, ACTION, STEP, VISITS, N_LEGAL, N_OPEN = range(6)
 REWARD, WSUM, BEST = range(3)
-BACKUPS = ("mean", "max")
 UNEXPANDED, ILLEGAL = -1, -2
-LEAF_MODES = ("zero", "committed", "rollout", "greedy")
-FINAL_CHOICES = ("visits", "value", "best")
 
 
 @dataclass(frozen=True)

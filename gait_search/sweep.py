@@ -45,8 +45,8 @@ from pathlib import Path
 import numpy as np
 
 from walker.errors import WalkerInputError
+from gait_search.options import PLANNERS
 
-PLANNERS = ("mcts", "beam", "greedy", "random")
 HORIZON = "steps"  # the one setting every planner has
 RESULT_COLUMNS = ("seed", "distance_x", "search_seconds")
 CSV_NAME = "sweep.csv"
@@ -630,7 +630,7 @@ def sweep_figure(result: SweepResult, path: str | Path) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from walker.io import atomic_path
+    from walker.io import save_figure
 
     summary = result.summary()
     if not summary:
@@ -669,7 +669,4 @@ def sweep_figure(result: SweepResult, path: str | Path) -> Path:
     sub = f"{steps} steps, {n_seeds} seeds" if steps is not None and result.variable != HORIZON else f"{n_seeds} seeds"
     ax.set_title(f"{title}\n{sub}{', ' + extra if extra else ''}", fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", metadata={"Software": None})
-    return path
+    return save_figure(fig, path)

@@ -52,6 +52,21 @@ def write_text(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def save_figure(fig, path: str | Path, dpi: float | None = None) -> Path:
+    """Save a matplotlib figure atomically; PNGs carry no software stamp, so they are reproducible."""
+    path = Path(path)
+    kind = path.suffix.lower()
+    if kind not in FIGURE_SUFFIXES:
+        raise WalkerInputError(f"{path}: a figure is a {', '.join(FIGURE_SUFFIXES)} file")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=kind[1:], dpi=dpi if dpi is not None else "figure",
+                    metadata={"Software": None} if kind == ".png" else None)
+    return path
+
+
 def dumps_json(obj) -> str:
     """Canonical JSON: sorted keys, fixed indentation, full float precision (reproducible bytes)."""
     return json.dumps(obj, indent=1, sort_keys=True, allow_nan=False) + "\n"

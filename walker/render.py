@@ -652,16 +652,11 @@ def _write_mp4(frames, tmp: Path, fps: float) -> None:
 # -- static figures ----------------------------------------------------------------------------------
 
 def _save_figure(fig, path: Path) -> Path:
-    from walker.io import atomic_path
+    from walker.io import save_figure
 
-    path = Path(path)
-    if path.suffix.lower() not in (".png", ".svg", ".pdf"):
-        raise WalkerInputError(f"{path}: a figure is a .png, .svg or .pdf file")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix.lower()[1:], dpi=DPI,
-                    metadata={"Software": None} if path.suffix.lower() == ".png" else None)
+    save_figure(fig, path, dpi=DPI)
     fig.clear()
-    return path
+    return Path(path)
 
 
 def save_trajectory_png(states, geometry, path, *, legs=None, title=None) -> Path:

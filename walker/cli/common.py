@@ -24,6 +24,11 @@ class OutputFormat(str, Enum):
     json = "json"
 
 
+def choice_enum(name: str, values) -> type[Enum]:
+    """A str Enum of ``values`` for a typer option (typer shows and checks the choices)."""
+    return Enum(name, {v: v for v in values}, type=str)
+
+
 def _option_group(options: dict[str, tuple], provides: tuple[str, ...], build: Callable[[dict], dict]):
     """Decorator factory: add ``options`` (name -> (annotation, default)) and pass ``build(values)``."""
 

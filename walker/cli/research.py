@@ -5,21 +5,17 @@ lives in :mod:`gait_search.sweep`, :mod:`gait_search.compare` and :mod:`gait_sea
 """
 
 import sys
-from enum import Enum
 from pathlib import Path
 from typing import Annotated, List, Optional
 
 import typer
 
 from walker.cli import app
-from walker.cli.common import OutputFormat, physics_options, rules_options
+from gait_search import options
+from walker.cli.common import OutputFormat, choice_enum, physics_options, rules_options
 
 
-class SweepPlanner(str, Enum):
-    mcts = "mcts"
-    beam = "beam"
-    greedy = "greedy"
-    random = "random"
+SweepPlanner = choice_enum("SweepPlanner", options.PLANNERS)
 
 
 def _parse_sets(items, what: str = "--set") -> dict:

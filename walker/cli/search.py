@@ -4,13 +4,13 @@ Each writes a result folder (see ``gait_search.results``) and prints one summary
 """
 
 import sys
-from enum import Enum
 from typing import Annotated, Optional
 
 import typer
 
 from walker.cli import app
-from walker.cli.common import planner_command
+from gait_search import options
+from walker.cli.common import choice_enum, planner_command
 
 
 def run_planner(name: str, plan_fn, run, geometry, params, rules, label: str) -> None:
@@ -36,22 +36,11 @@ def run_planner(name: str, plan_fn, run, geometry, params, rules, label: str) ->
         raise typer.Exit(130)
 
 
-class Leaf(str, Enum):
-    zero = "zero"
-    committed = "committed"
-    rollout = "rollout"
-    greedy = "greedy"
-
-
-class Final(str, Enum):
-    visits = "visits"
-    value = "value"
-    best = "best"
-
-
-class Backup(str, Enum):
-    mean = "mean"
-    max = "max"
+Leaf = choice_enum("Leaf", options.LEAF_MODES)
+Final = choice_enum("Final", options.FINAL_CHOICES)
+Backup = choice_enum("Backup", options.BACKUPS)
+Score = choice_enum("Score", options.GREEDY_SCORES)
+Ties = choice_enum("Ties", options.TIE_RULES)
 
 
 @app.command()
@@ -62,10 +51,10 @@ def mcts(
     time_budget: Annotated[Optional[float], typer.Option(help="Seconds of search per step (instead of --simulations).")] = None,
     exploration: Annotated[float, typer.Option(help="UCB1 constant on normalised values.")] = 4.0,
     gamma: Annotated[float, typer.Option(help="Discount inside the tree.")] = 1.0,
-    leaf: Annotated[Leaf, typer.Option(help="Leaf evaluation.")] = Leaf.committed,
+    leaf: Annotated[Leaf, typer.Option(help="Leaf evaluation.")] = Leaf("committed"),
     rollout_depth: Annotated[int, typer.Option(help="Rollout length (leaf rollout/greedy).")] = 4,
-    final: Annotated[Final, typer.Option(help="Root choice: most visits, best mean, best return.")] = Final.best,
-    backup: Annotated[Backup, typer.Option(help="Node value: mean or max of the returns through it.")] = Backup.max,
+    final: Annotated[Final, typer.Option(help="Root choice: most visits, best mean, best return.")] = Final("best"),
+    backup: Annotated[Backup, typer.Option(help="Node value: mean or max of the returns through it.")] = Backup("max"),
     reuse: Annotated[bool, typer.Option("--reuse/--no-reuse", help="Keep the subtree below the command taken.")] = True,
     *, run, geometry, params, rules,
 ):
@@ -92,21 +81,11 @@ def beam(
                 f"width{width}")
 
 
-class Score(str, Enum):
-    lagged = "lagged"
-    immediate = "immediate"
-
-
-class Ties(str, Enum):
-    random = "random"
-    lowest = "lowest"
-
-
 @app.command()
 @planner_command
 def greedy(
-    score: Annotated[Score, typer.Option(help="lagged: the displacement the command causes; immediate: the study's.")] = Score.lagged,
-    ties: Annotated[Ties, typer.Option(help="Tie-breaking: random (from the seed) or lowest leg.")] = Ties.random,
+    score: Annotated[Score, typer.Option(help="lagged: the displacement the command causes; immediate: the study's.")] = Score("lagged"),
+    ties: Annotated[Ties, typer.Option(help="Tie-breaking: random (from the seed) or lowest leg.")] = Ties("random"),
     *, run, geometry, params, rules,
 ):
     """One-step greedy planner."""
