@@ -53,6 +53,26 @@ def main() -> None:
             print(f"| {name} | {steps} | {d.mean():.4f} ± {d.std():.4f} | {d.mean() / best:.2%} | "
                   f"{t.mean() * 1e3:.1f} ms |", flush=True)
         print(f"| best known (wide beam) | {steps} | {best:.4f} | 100% | |")
+    sweeps()
+
+
+def sweeps() -> None:
+    """The two sweeps the README quotes: the exploration constant, and depth under the study's settings."""
+    print("\nexploration constant, default MCTS, 100 steps, seeds 0-9 (mean distance):")
+    problem = Problem.make(100)
+    for c in (0.5, 1.0, 2.0, 4.0, 8.0):
+        d = [mcts_plan(problem, MCTSConfig(exploration=c), s).distance_x for s in range(10)]
+        print(f"  c = {c:<4}  {np.mean(d):.4f}")
+    print("\ndepth, study-like MCTS (zero leaf, mean backup, mean-value choice, c = 1), 15 steps, seeds 0-9:")
+    problem = Problem.make(15)
+    for depth in range(1, 11):
+        config = MCTSConfig(depth=depth, leaf="zero", backup="mean", final="value", exploration=1.0)
+        d = np.array([mcts_plan(problem, config, s).distance_x for s in range(10)])
+        print(f"  depth {depth:2d}  {d.mean():.4f} ± {d.std(ddof=1):.4f}")
+    print("\nbeam width 3000 (finds the best known gaits):")
+    for steps in (20, 100):
+        plan = beam_search(Problem.make(steps), 3000, 0)
+        print(f"  {steps} steps: {plan.distance_x:.4f} in {plan.search_seconds:.2f} s")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Simulator speed: scalar and batched kernels, snapshot cost, CLI start-up.
+"""Simulator speed: scalar and batched kernels, snapshot cost, whole-command times.
 
     python benchmarks/bench_sim.py
 
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tempfile
 import time
 import timeit
 
@@ -79,8 +80,13 @@ def main() -> None:
 
     # command-line start-up, in fresh processes (numba cache warm after the first)
     legs20 = "2,3,12,7,9,8,11,1,8,2,7,14,8,1,9,2,11,14,13,9"
+    scratch = tempfile.mkdtemp()
     for label, argv in (("walker --help", ["--help"]),
-                        ("walker simulate --legs <20 legs>", ["simulate", "--legs", legs20, "--format", "json"])):
+                        ("walker simulate --legs <20 legs>", ["simulate", "--legs", legs20, "--format", "json"]),
+                        ("walker mcts --depth 4 --steps 20 --no-animation",
+                         ["mcts", "--depth", "4", "--steps", "20", "--no-animation", "--overwrite", "--out", scratch]),
+                        ("walker mcts --depth 4 --steps 20 (with the GIF)",
+                         ["mcts", "--depth", "4", "--steps", "20", "--overwrite", "--out", scratch])):
         cmd = [sys.executable, "-c", "import sys; from walker.cli import main; sys.exit(main(sys.argv[1:]))", *argv]
         subprocess.run(cmd, capture_output=True, check=True)
         t = best_of(lambda: subprocess.run(cmd, capture_output=True, check=True), 5)
