@@ -63,6 +63,11 @@ def sweeps() -> None:
     for c in (0.5, 1.0, 2.0, 4.0, 8.0):
         d = [mcts_plan(problem, MCTSConfig(exploration=c), s).distance_x for s in range(10)]
         print(f"  c = {c:<4}  {np.mean(d):.4f}")
+    print("\nsimulations per step, default MCTS, 100 steps, seeds 0-9 (mean distance, mean search time):")
+    for sims in (30, 100, 300, 1000, 3000):
+        plans = [mcts_plan(problem, MCTSConfig(simulations=sims), s) for s in range(10)]
+        print(f"  {sims:5d} sims  {np.mean([p.distance_x for p in plans]):.4f}  "
+              f"{np.mean([p.search_seconds for p in plans]):.3f} s")
     print("\ndepth, study-like MCTS (zero leaf, mean backup, mean-value choice, c = 1), 15 steps, seeds 0-9:")
     problem = Problem.make(15)
     for depth in range(1, 11):

@@ -394,6 +394,7 @@ class _Tree:
         self.arrays = new_tree(s0, step0, capacity, self.n, self.rules.min_attached, self.rules.no_repeat,
                                previous_leg)
         self.n_nodes = 1
+        self.spare = None  # second set of arrays that reroot copies into
 
     @property
     def capacity(self) -> int:
@@ -413,9 +414,11 @@ class _Tree:
         self.arrays = tuple(grown)
 
     def reroot(self, child: int) -> None:
-        out = tuple(np.empty_like(a) for a in self.arrays)
-        self.n_nodes = int(reroot(*self.arrays, child, *out))
-        self.arrays = out
+        """Make ``child`` the root, keeping its subtree (copied into the spare buffers, then swapped)."""
+        if self.spare is None or self.spare[0].shape[0] != self.capacity:
+            self.spare = tuple(np.empty_like(a) for a in self.arrays)
+        self.n_nodes = int(reroot(*self.arrays, child, *self.spare))
+        self.arrays, self.spare = self.spare, self.arrays
 
 
 def _load_kernels(tree: _Tree, prm, config: MCTSConfig, rules, rng) -> None:
