@@ -259,6 +259,90 @@ def _previous(value, n) -> int:
     return int(value) - 1
 
 
+# -- per-walker buffers shared by both environments ---------------------------------------------------
+
+class _Walkers:
+    """The buffers of B walkers (states, previous commands, reward axes, observations, masks, ...)
+    and the kernel calls that reset, step and observe any subset of them in place."""
+
+    def __init__(self, core: _Core, B: int):
+        self.core = core
+        self.states = np.tile(core.initial, (B, 1))
+        self.prev = np.full(B, -1, np.int64)
+        self.theta0 = np.zeros(B)
+        self.ux = np.ones(B)
+        self.uy = np.zeros(B)
+        self.start = np.tile(core.initial[:2], (B, 1))
+        self.obs = np.zeros((B, core.obs_dim), np.float32)
+        self.mask = np.zeros((B, core.n_actions), np.int8)
+        self.rew = np.zeros(B)
+        self.broken = np.zeros(B, np.bool_)
+        self.n_legal = np.zeros(B, np.int64)
+        self.t = np.zeros(B, np.int64)
+
+    def reset_rows(self, rows, rng, options, per_row: bool = True) -> None:
+        """Restart ``rows`` from (random) start states drawn from ``rng``, then observe them.
+
+        ``per_row``: an option may hold one value per walker (vector env) or one value (single env).
+        """
+        core = self.core
+        for i in rows:
+            k = i if per_row else None
+            s = core.start_state(rng, bool(_option(options, "random_modes", False, k)),
+                                 _option(options, "random_heading", False, k), _option(options, "state", None, k))
+            self.states[i] = s
+            self.prev[i] = _previous(_option(options, "previous_leg", None, k), core.n)
+            theta0 = float(s[physics.THETA]) if core.reward == "heading" else 0.0
+            self.theta0[i] = theta0
+            self.ux[i], self.uy[i] = math.cos(theta0), math.sin(theta0)
+            self.start[i] = s[:2]
+            self.t[i] = 0
+            self.broken[i] = False
+        idx = np.asarray(rows, dtype=np.int64)
+        if idx.size == 0:
+            return
+        obs, mask, n_legal = self.obs[idx], self.mask[idx], self.n_legal[idx]
+        _observe_rows(self.states[idx], self.prev[idx], self.theta0[idx], core.prm, core.min_attached,
+                      core.no_repeat, core.noop, core.inv_len, core.rim, obs, mask, n_legal)
+        self.obs[idx], self.mask[idx], self.n_legal[idx] = obs, mask, n_legal
+
+    def step_rows(self, actions, rng, rows=None) -> None:
+        """Step every walker (``rows=None``) or only ``rows`` with ``actions`` (one per stepped walker)."""
+        core = self.core
+        if rows is None:
+            _step_rows(self.states, actions, core.draws(rng, len(actions)), core.prm, self.prev, self.theta0,
+                       self.ux, self.uy, core.min_attached, core.no_repeat, core.noop, core.penalty, core.inv_len,
+                       core.rim, self.obs, self.mask, self.rew, self.broken, self.n_legal)
+            self.t += 1
+            return
+        sub = [self.states[rows], self.prev[rows], self.obs[rows], self.mask[rows], self.rew[rows],
+               self.broken[rows], self.n_legal[rows]]
+        _step_rows(sub[0], actions, core.draws(rng, len(rows)), core.prm, sub[1], self.theta0[rows],
+                   self.ux[rows], self.uy[rows], core.min_attached, core.no_repeat, core.noop, core.penalty,
+                   core.inv_len, core.rim, sub[2], sub[3], sub[4], sub[5], sub[6])
+        (self.states[rows], self.prev[rows], self.obs[rows], self.mask[rows], self.rew[rows], self.broken[rows],
+         self.n_legal[rows]) = sub
+        self.t[rows] += 1
+
+    def distance(self) -> np.ndarray:
+        """Displacement of every walker along its reward direction since its reset."""
+        return (self.states[:, 0] - self.start[:, 0]) * self.ux + (self.states[:, 1] - self.start[:, 1]) * self.uy
+
+    def terminated(self) -> np.ndarray:
+        core = self.core
+        return (self.n_legal == 0) & (not core.noop) & (core.penalty == 0.0)
+
+    _SAVED = ("states", "prev", "theta0", "start", "t", "obs", "mask", "n_legal", "broken")
+
+    def get_state(self) -> dict:
+        return {name: getattr(self, name).copy() for name in self._SAVED}
+
+    def set_state(self, state: dict) -> None:
+        for name in self._SAVED:
+            getattr(self, name)[:] = state[name]
+        self.ux[:], self.uy[:] = np.cos(self.theta0), np.sin(self.theta0)
+
+
 # -- the single environment --------------------------------------------------------------------------
 
 class EuplotesEnv(gym.Env):
@@ -384,20 +468,8 @@ class EuplotesEnv(gym.Env):
         self.action_space = core.action_space
         self.render_mode = render_mode
         self.render_size = tuple(render_size)
-        n, B = core.n, 1
-        self._states = np.tile(core.initial, (B, 1))
-        self._prev = np.full(B, -1, np.int64)
-        self._theta0 = np.zeros(B)
-        self._ux = np.ones(B)
-        self._uy = np.zeros(B)
-        self._obs = np.zeros((B, core.obs_dim), np.float32)
-        self._mask = np.zeros((B, core.n_actions), np.int8)
-        self._rew = np.zeros(B)
-        self._broken = np.zeros(B, np.bool_)
-        self._n_legal = np.zeros(B, np.int64)
-        self._actions = np.zeros(B, np.int64)
-        self._start = core.initial[:2].copy()
-        self._t = 0
+        self._w = _Walkers(core, 1)
+        self._actions = np.zeros(1, np.int64)
         self._trail: list = []
         self._last_leg = None
         self._has_reset = False
@@ -410,44 +482,32 @@ class EuplotesEnv(gym.Env):
     @property
     def state(self) -> np.ndarray:
         """The physical state vector (a view; layout in :mod:`walker.physics`)."""
-        return self._states[0]
+        return self._w.states[0]
 
     @property
     def previous_leg(self) -> int | None:
         """1-based leg commanded last (``None``: none or a no-op)."""
-        return int(self._prev[0]) + 1 if self._prev[0] >= 0 else None
+        return int(self._w.prev[0]) + 1 if self._w.prev[0] >= 0 else None
 
     def action_mask(self) -> np.ndarray:
-        return self._mask[0].copy()
+        return self._w.mask[0].copy()
 
     def _info(self) -> dict:
-        s = self._states[0]
-        d = (s[0] - self._start[0]) * self._ux[0] + (s[1] - self._start[1]) * self._uy[0]
-        return {"action_mask": self._mask[0].copy(), "rule_broken": bool(self._broken[0]),
-                "gait_state": int(physics.gait_state_of(s)), "distance": float(d), "step": self._t}
+        w = self._w
+        return {"action_mask": w.mask[0].copy(), "rule_broken": bool(w.broken[0]),
+                "gait_state": int(physics.gait_state_of(w.states[0])), "distance": float(w.distance()[0]),
+                "step": int(w.t[0])}
 
     # -- API ---------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         _check_options(options)
         options = {**self.reset_options, **(options or {})}
-        core = self.core
-        s = core.start_state(self.np_random, bool(_option(options, "random_modes", False)),
-                             _option(options, "random_heading", False), _option(options, "state", None))
-        self._states[0] = s
-        self._prev[0] = _previous(_option(options, "previous_leg", None), core.n)
-        theta0 = float(s[physics.THETA]) if core.reward == "heading" else 0.0
-        self._theta0[0] = theta0
-        self._ux[0], self._uy[0] = math.cos(theta0), math.sin(theta0)
-        self._start = s[:2].copy()
-        self._broken[0] = False
-        self._t = 0
+        self._w.reset_rows([0], self.np_random, options, per_row=False)
         self._last_leg = None
-        _observe_rows(self._states, self._prev, self._theta0, core.prm, core.min_attached, core.no_repeat, core.noop,
-                      core.inv_len, core.rim, self._obs, self._mask, self._n_legal)
-        self._trail = [s[:2].copy()] if self.render_mode is not None else []
+        self._trail = [self._w.start[0].copy()] if self.render_mode is not None else []
         self._has_reset = True
-        return self._obs[0].copy(), self._info()
+        return self._w.obs[0].copy(), self._info()
 
     def step(self, action):
         if not self._has_reset:
@@ -457,16 +517,14 @@ class EuplotesEnv(gym.Env):
         if not 0 <= a < core.n_actions:
             raise WalkerInputError(f"action {action!r} is outside Discrete({core.n_actions})")
         self._actions[0] = a
-        _step_rows(self._states, self._actions, core.draws(self.np_random, 1), core.prm, self._prev, self._theta0,
-                   self._ux, self._uy, core.min_attached, core.no_repeat, core.noop, core.penalty, core.inv_len,
-                   core.rim, self._obs, self._mask, self._rew, self._broken, self._n_legal)
-        self._t += 1
+        w = self._w
+        w.step_rows(self._actions, self.np_random)
         self._last_leg = a + 1 if a < core.n else None
         if self.render_mode is not None:
-            self._trail.append(self._states[0, :2].copy())
-        terminated = bool(self._n_legal[0] == 0 and not core.noop and core.penalty == 0.0)
-        truncated = core.max_episode_steps is not None and self._t >= core.max_episode_steps
-        return self._obs[0].copy(), float(self._rew[0]), terminated, bool(truncated), self._info()
+            self._trail.append(w.states[0, :2].copy())
+        terminated = bool(w.terminated()[0])
+        truncated = core.max_episode_steps is not None and w.t[0] >= core.max_episode_steps
+        return w.obs[0].copy(), float(w.rew[0]), terminated, bool(truncated), self._info()
 
     def render(self):
         if self.render_mode is None:
@@ -474,10 +532,10 @@ class EuplotesEnv(gym.Env):
             return None
         from walker.render import render_rgb
 
-        s = self._states[0]
+        s = self._w.states[0]
         trail = np.array(self._trail) if self._trail else None
-        return render_rgb(s, self.core.geometry, trail=trail, step=self._t,
-                          distance=float(s[0] - self._start[0]), size=self.render_size, leg=self._last_leg)
+        return render_rgb(s, self.core.geometry, trail=trail, step=int(self._w.t[0]),
+                          distance=float(s[0] - self._w.start[0, 0]), size=self.render_size, leg=self._last_leg)
 
 
 # -- the batched vector environment -------------------------------------------------------------------
@@ -527,55 +585,24 @@ class EuplotesVectorEnv(VectorEnv):
         self.single_action_space = core.action_space
         self.observation_space = gym.vector.utils.batch_space(core.observation_space, B)
         self.action_space = gym.vector.utils.batch_space(core.action_space, B)
-        self.states = np.tile(core.initial, (B, 1))
-        self._prev = np.full(B, -1, np.int64)
-        self._theta0 = np.zeros(B)
-        self._ux = np.ones(B)
-        self._uy = np.zeros(B)
-        self._start = np.tile(core.initial[:2], (B, 1))
-        self._obs = np.zeros((B, core.obs_dim), np.float32)
-        self._mask = np.zeros((B, core.n_actions), np.int8)
-        self._rew = np.zeros(B)
-        self._broken = np.zeros(B, np.bool_)
-        self._n_legal = np.zeros(B, np.int64)
-        self._t = np.zeros(B, np.int64)
+        self._w = _Walkers(core, B)
+        self.states = self._w.states  # the (num_envs, S) state vectors, a view
         self._done = np.zeros(B, np.bool_)
         self._has_reset = False
 
     # -- helpers -----------------------------------------------------------------------------------
     def _reset_rows(self, rows, options) -> None:
-        core = self.core
-        for i in rows:
-            s = core.start_state(self.np_random, bool(_option(options, "random_modes", False, i)),
-                                 _option(options, "random_heading", False, i), _option(options, "state", None, i))
-            self.states[i] = s
-            self._prev[i] = _previous(_option(options, "previous_leg", None, i), core.n)
-            theta0 = float(s[physics.THETA]) if core.reward == "heading" else 0.0
-            self._theta0[i] = theta0
-            self._ux[i], self._uy[i] = math.cos(theta0), math.sin(theta0)
-            self._start[i] = s[:2]
-            self._t[i] = 0
-            self._broken[i] = False
-            self._done[i] = False
-        idx = np.asarray(rows, dtype=np.int64)
-        if idx.size == 0:
-            return
-        sub_obs = self._obs[idx]
-        sub_mask = self._mask[idx]
-        sub_legal = self._n_legal[idx]
-        _observe_rows(self.states[idx], self._prev[idx], self._theta0[idx], core.prm, core.min_attached,
-                      core.no_repeat, core.noop, core.inv_len, core.rim, sub_obs, sub_mask, sub_legal)
-        self._obs[idx], self._mask[idx], self._n_legal[idx] = sub_obs, sub_mask, sub_legal
+        self._w.reset_rows(rows, self.np_random, options)
+        self._done[rows] = False
 
     def _infos(self) -> dict:
-        B = self.num_envs
+        B, w = self.num_envs, self._w
         on = np.ones(B, np.bool_)
-        d = (self.states[:, 0] - self._start[:, 0]) * self._ux + (self.states[:, 1] - self._start[:, 1]) * self._uy
-        gs = np.array([physics.gait_state_of(s) for s in self.states], dtype=np.int64) if self.core.n <= 62 \
+        gs = np.array([physics.gait_state_of(s) for s in w.states], dtype=np.int64) if self.core.n <= 62 \
             else np.zeros(B, np.int64)
-        return {"action_mask": self._mask.copy(), "_action_mask": on.copy(), "rule_broken": self._broken.copy(),
-                "_rule_broken": on.copy(), "gait_state": gs, "_gait_state": on.copy(), "distance": d,
-                "_distance": on.copy(), "step": self._t.copy(), "_step": on.copy()}
+        return {"action_mask": w.mask.copy(), "_action_mask": on.copy(), "rule_broken": w.broken.copy(),
+                "_rule_broken": on.copy(), "gait_state": gs, "_gait_state": on.copy(), "distance": w.distance(),
+                "_distance": on.copy(), "step": w.t.copy(), "_step": on.copy()}
 
     # -- API ---------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -589,7 +616,7 @@ class EuplotesVectorEnv(VectorEnv):
             raise WalkerInputError(f"options['reset_mask'] needs {self.num_envs} entries")
         self._reset_rows(list(rows), options)
         self._has_reset = True
-        return self._obs.copy(), self._infos()
+        return self._w.obs.copy(), self._infos()
 
     def step(self, actions):
         if not self._has_reset:
@@ -605,40 +632,27 @@ class EuplotesVectorEnv(VectorEnv):
             raise WalkerInputError(f"actions must lie in 0..{core.n_actions - 1}")
         same_step = self.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
         resetting = np.flatnonzero(self._done) if not same_step else np.zeros(0, np.int64)
-        states = self.states
+        w = self._w
         if resetting.size:  # NEXT_STEP: these walkers restart now; their actions are ignored
             keep = np.flatnonzero(~self._done)
             self._reset_rows(resetting.tolist(), self.reset_options)
-        else:
-            keep = None
-        if keep is None:
-            _step_rows(states, acts, core.draws(self.np_random, self.num_envs), core.prm, self._prev, self._theta0,
-                       self._ux, self._uy, core.min_attached, core.no_repeat, core.noop, core.penalty, core.inv_len,
-                       core.rim, self._obs, self._mask, self._rew, self._broken, self._n_legal)
-            self._t += 1
-        else:
-            self._rew[resetting] = 0.0
+            w.rew[resetting] = 0.0
             if keep.size:
-                sub = [states[keep], self._prev[keep], self._obs[keep], self._mask[keep], self._rew[keep],
-                       self._broken[keep], self._n_legal[keep]]
-                _step_rows(sub[0], acts[keep], core.draws(self.np_random, keep.size), core.prm, sub[1],
-                           self._theta0[keep], self._ux[keep], self._uy[keep], core.min_attached, core.no_repeat,
-                           core.noop, core.penalty, core.inv_len, core.rim, sub[2], sub[3], sub[4], sub[5], sub[6])
-                (states[keep], self._prev[keep], self._obs[keep], self._mask[keep], self._rew[keep],
-                 self._broken[keep], self._n_legal[keep]) = sub
-                self._t[keep] += 1
-        terminated = (self._n_legal == 0) & (not core.noop) & (core.penalty == 0.0)
+                w.step_rows(acts[keep], self.np_random, keep)
+        else:
+            w.step_rows(acts, self.np_random)
+        terminated = w.terminated()
         if core.max_episode_steps is not None:
-            truncated = (self._t >= core.max_episode_steps) & ~terminated
+            truncated = (w.t >= core.max_episode_steps) & ~terminated
         else:
             truncated = np.zeros(self.num_envs, np.bool_)
         if resetting.size:
             terminated[resetting] = False
             truncated[resetting] = False
-        rewards = self._rew.copy()
+        rewards = w.rew.copy()
         done = terminated | truncated
         infos = self._infos()
-        obs = self._obs.copy()
+        obs = w.obs.copy()
         if same_step and done.any():
             rows = np.flatnonzero(done)
             final_obs = np.full(self.num_envs, None, dtype=object)
@@ -650,7 +664,7 @@ class EuplotesVectorEnv(VectorEnv):
                     final_info[key] = value.copy()
                     final_info["_" + key] = done.copy()
             self._reset_rows(rows.tolist(), self.reset_options)
-            obs = self._obs.copy()
+            obs = w.obs.copy()
             infos = self._infos()
             infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
             infos["final_info"], infos["_final_info"] = final_info, done.copy()
@@ -661,24 +675,12 @@ class EuplotesVectorEnv(VectorEnv):
     # -- state for checkpoints -------------------------------------------------------------------------
     def get_state(self) -> dict:
         """Everything needed to continue exactly from here (states, counters, generator)."""
-        return {"states": self.states.copy(), "prev": self._prev.copy(), "theta0": self._theta0.copy(),
-                "start": self._start.copy(), "t": self._t.copy(), "done": self._done.copy(),
-                "obs": self._obs.copy(), "mask": self._mask.copy(), "n_legal": self._n_legal.copy(),
-                "broken": self._broken.copy(), "rng": self.np_random.bit_generator.state,
+        return {**self._w.get_state(), "done": self._done.copy(), "rng": self.np_random.bit_generator.state,
                 "has_reset": self._has_reset}
 
     def set_state(self, state: dict) -> None:
         """Restore what :meth:`get_state` returned."""
-        self.states[:] = state["states"]
-        self._prev[:] = state["prev"]
-        self._theta0[:] = state["theta0"]
-        self._ux[:], self._uy[:] = np.cos(self._theta0), np.sin(self._theta0)
-        self._start[:] = state["start"]
-        self._t[:] = state["t"]
+        self._w.set_state(state)
         self._done[:] = state["done"]
-        self._obs[:] = state["obs"]
-        self._mask[:] = state["mask"]
-        self._n_legal[:] = state["n_legal"]
-        self._broken[:] = state["broken"]
         self.np_random.bit_generator.state = state["rng"]
         self._has_reset = bool(state["has_reset"])
