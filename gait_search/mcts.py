@@ -152,6 +152,21 @@ def _q(node_int, node_val, c, gamma, use_max):
     return node_val[c, REWARD] + gamma * node_val[c, WSUM] / node_int[c, VISITS]
 
 
+@njit(cache=True, inline="always")
+def _offer(score, item, best, chosen, ties, rng):
+    """One step of a running argmax that breaks ties uniformly at random (reservoir sampling).
+
+    Returns the new ``(best, chosen, ties)``; start from ``(-inf, -1, 0)``.
+    """
+    if score > best:
+        return score, item, 1
+    if score == best:
+        ties += 1
+        if randint(rng, ties) == 0:
+            return best, item, ties
+    return best, chosen, ties
+
+
 @njit(cache=True)
 def _select(node_int, node_val, children, p, exploration, gamma, use_max, rng):
     """UCB1 child of fully expanded node ``p`` on sibling-normalised Q; ties broken at random."""
@@ -175,14 +190,7 @@ def _select(node_int, node_val, children, p, exploration, gamma, use_max, rng):
             continue
         q = _q(node_int, node_val, c, gamma, use_max)
         score = ((q - qmin) / scale if scale > 0 else 0.5) + exploration * math.sqrt(log_n / node_int[c, VISITS])
-        if score > best:
-            best = score
-            chosen = c
-            ties = 1
-        elif score == best:
-            ties += 1
-            if randint(rng, ties) == 0:  # reservoir sampling: uniform among the tied
-                chosen = c
+        best, chosen, ties = _offer(score, c, best, chosen, ties, rng)
     return chosen
 
 
@@ -233,22 +241,14 @@ def _greedy_value(s, prm, step, limit, horizon, previous_leg, min_attached, no_r
             return value
         best = -np.inf
         best_leg = -1
-        best_reward = 0.0
         ties = 0
         for k in range(n):
             if not mask[k]:
                 continue
             trial[:] = scratch
-            r = domain_step(trial, k, prm, rng)
-            score = r + domain_committed(trial, prm, min(2, horizon - step - 1))
-            if score > best:
-                best, best_leg, best_reward, ties = score, k, r, 1
-            elif score == best:
-                ties += 1
-                if randint(rng, ties) == 0:
-                    best_leg, best_reward = k, r
-        domain_step(scratch, best_leg, prm, rng)
-        value += discount * best_reward
+            score = domain_step(trial, k, prm, rng) + domain_committed(trial, prm, min(2, horizon - step - 1))
+            best, best_leg, ties = _offer(score, k, best, best_leg, ties, rng)
+        value += discount * domain_step(scratch, best_leg, prm, rng)
         discount *= gamma
         prev = best_leg
         step += 1
@@ -333,14 +333,7 @@ def choose(node_int, node_val, children, root, final_mode, gamma, rng):
             score = float(node_int[c, VISITS])
         else:
             score = _q(node_int, node_val, c, gamma, final_mode == 2)
-        if score > best:
-            best = score
-            chosen = k
-            ties = 1
-        elif score == best:
-            ties += 1
-            if randint(rng, ties) == 0:
-                chosen = k
+        best, chosen, ties = _offer(score, k, best, chosen, ties, rng)
     return chosen
 
 
