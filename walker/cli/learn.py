@@ -10,6 +10,7 @@ import typer
 
 from walker.cli import app
 from walker.cli.common import physics_options, rules_options
+from walker.cli.search import summary, write_plan_folder
 
 _L = "Learning"
 _R = "Run"
@@ -30,25 +31,13 @@ def _hidden(text: str) -> tuple[int, ...]:
     return tuple(sizes)
 
 
-def _write_rollout(model_path: Path, out: Path, steps: int, seed, animation: bool, fps: int):
-    """Greedy rollout of the saved model -> the planner result folder (``write_plan``)."""
-    from gait_search.dqn import dqn_plan, load_model
-    from gait_search.results import write_plan
-    from walker.progress import progress_bar
+def _write_rollout(model, out: Path, steps: int, seed, animation: bool, fps: int):
+    """Greedy rollout of a loaded model -> the planner result folder."""
+    from gait_search.dqn import dqn_plan
 
-    model = load_model(model_path)
     plan = dqn_plan(model, steps, seed=model.meta.get("seed", 0) if seed is None else seed)
-    with progress_bar("drawing", total=len(plan.legs) + 1) as update:
-        write_plan(plan, out, animation=animation, fps=fps, progress=lambda i, n: update(i, n))
+    write_plan_folder(plan, out, animation, fps)
     return plan
-
-
-def _summary(plan) -> str:
-    from gait_search.reference import reference_record
-
-    ref = reference_record(plan.problem, plan.distance_x)
-    frac = f" ({ref['fraction_of_best']:.1%} of best known {ref['best_known']:.4f})" if ref else ""
-    return f"{len(plan.legs)} steps, distance_x {plan.distance_x:.6f}{frac}"
 
 
 @app.command("train-dqn")
@@ -145,7 +134,7 @@ def train_dqn(
         out_dir = prepare_out_dir(out, label, overwrite)
 
     from gait_search.domain import Problem
-    from gait_search.dqn import DQNConfig, DQNTrainer, plot_visits
+    from gait_search.dqn import DQNConfig, DQNTrainer, load_model, plot_visits
     from walker.progress import progress_bar
 
     if resume is not None:
@@ -166,12 +155,12 @@ def train_dqn(
     n = trainer.problem.n_cirri
     visits = result.visits
     plot_visits(visits, n, out_dir / "visited_states.png", min_attached=trainer.problem.rules.min_attached)
-    plan = _write_rollout(out_dir / "model.pt", out_dir, cfg.eval_steps, trainer.seed,
+    plan = _write_rollout(load_model(out_dir / "model.pt"), out_dir, cfg.eval_steps, trainer.seed,
                           animation=not no_animation and not result.interrupted, fps=fps)
     best = (f"best eval {result.best_eval_distance:.4f} at episode {result.best_episode}"
             if result.best_eval_distance > float("-inf") else "no evaluation yet")
     print(f"dqn: {result.episodes_done}/{cfg.episodes} episodes in {result.seconds:.1f} s ({best}, "
-          f"{len(visits)} of {1 << n} gait states visited); greedy rollout {_summary(plan)} -> {out_dir}"
+          f"{len(visits)} of {1 << n} gait states visited); greedy rollout {summary(plan)} -> {out_dir}"
           + (f" [interrupted: checkpoint saved, continue with --resume {out_dir}]" if result.interrupted else ""))
     if result.interrupted:
         raise typer.Exit(130)
@@ -195,7 +184,7 @@ def play_dqn(
     _check(fps >= 1, f"--fps must be >= 1, not {fps}")
     from gait_search.dqn import load_model
 
-    load_model(model)  # a bad file fails before any folder is made
+    loaded = load_model(model)  # a bad file fails before any folder is made
     out_dir = prepare_out_dir(out, f"dqn_play_{Path(model).parent.name or 'model'}_steps{steps}", overwrite)
-    plan = _write_rollout(Path(model), out_dir, steps, seed, animation=not no_animation, fps=fps)
-    print(f"dqn: {_summary(plan)} -> {out_dir}")
+    plan = _write_rollout(loaded, out_dir, steps, seed, animation=not no_animation, fps=fps)
+    print(f"dqn: {summary(plan)} -> {out_dir}")

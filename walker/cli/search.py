@@ -13,10 +13,27 @@ from gait_search import options
 from walker.cli.common import choice_enum, planner_command
 
 
+def write_plan_folder(plan, out, animation: bool, fps: int) -> None:
+    """Write a plan's result folder, with a progress bar while the pictures are drawn."""
+    from gait_search.results import write_plan
+    from walker.progress import progress_bar
+
+    with progress_bar("drawing", total=len(plan.legs) + 1) as update:
+        write_plan(plan, out, animation=animation, fps=fps, progress=lambda i, n: update(i, n))
+
+
+def summary(plan) -> str:
+    """``20 steps, distance_x 2.642367 (99.9% of best known 2.6454)``."""
+    from gait_search.reference import reference_record
+
+    ref = reference_record(plan.problem, plan.distance_x)
+    frac = f" ({ref['fraction_of_best']:.1%} of best known {ref['best_known']:.4f})" if ref else ""
+    return f"{len(plan.legs)} steps, distance_x {plan.distance_x:.6f}{frac}"
+
+
 def run_planner(name: str, plan_fn, run, geometry, params, rules, label: str) -> None:
     """Plan (progress after ~1 s), write the result folder, print the summary line."""
     from gait_search.domain import Problem
-    from gait_search.results import write_plan
     from walker.io import prepare_out_dir
     from walker.progress import progress_bar
 
@@ -24,14 +41,9 @@ def run_planner(name: str, plan_fn, run, geometry, params, rules, label: str) ->
     out = prepare_out_dir(run.out, f"{name}_{label}_steps{run.steps}_seed{run.seed}", run.overwrite)
     with progress_bar(f"{name} planning", total=run.steps) as update:
         plan = plan_fn(problem, run.seed, update)
-    with progress_bar("drawing", total=len(plan.legs) + 1) as update:
-        write_plan(plan, out, animation=run.animation, fps=run.fps, progress=lambda i, n: update(i, n))
-    from gait_search.reference import reference_record
-    ref = reference_record(problem, plan.distance_x)
-    frac = f" ({ref['fraction_of_best']:.1%} of best known {ref['best_known']:.4f})" if ref else ""
+    write_plan_folder(plan, out, run.animation, run.fps)
     note = " [interrupted: partial plan saved]" if plan.extras.get("interrupted") else ""
-    print(f"{name}: {len(plan.legs)} steps, distance_x {plan.distance_x:.6f}{frac}, "
-          f"search {plan.search_seconds:.3f} s -> {out}{note}")
+    print(f"{name}: {summary(plan)}, search {plan.search_seconds:.3f} s -> {out}{note}")
     if plan.extras.get("interrupted"):
         raise typer.Exit(130)
 
