@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from walker.errors import WalkerInputError
-from walker.model import Trajectory, simulate
+from walker.model import Trajectory, simulate, toggle_draws
 from gait_search.domain import Problem
 
 
@@ -41,14 +41,9 @@ class Plan:
 
 
 def world_draws(problem: Problem, seed: int | None) -> np.ndarray:
-    """The uniforms that decide whether each executed toggle succeeds (all zero when p_switch = 1).
-
-    They are the draws ``walker.simulate(legs, seed=seed)`` makes, so replaying a plan with the
-    same seed reproduces its trajectory exactly.
-    """
-    if problem.params.p_switch >= 1.0:
-        return np.zeros(problem.steps)
-    return np.random.default_rng(seed).random(problem.steps)
+    """The draws that decide whether each executed toggle succeeds: those ``walker.simulate(legs,
+    seed=seed)`` makes, so replaying a plan with the same seed reproduces its trajectory exactly."""
+    return toggle_draws(problem.params, problem.steps, seed)
 
 
 def execute(problem: Problem, planner: str, settings: dict, legs, seed, search_seconds: float,

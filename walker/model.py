@@ -53,6 +53,16 @@ def _rng(seed):
     return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
 
+def toggle_draws(params: WalkerParams, steps: int, seed=None) -> np.ndarray:
+    """The uniforms that decide whether each of ``steps`` commanded toggles succeeds (``u < p_switch``).
+
+    All zero (and nothing drawn) when ``p_switch = 1``; otherwise the first ``steps`` draws of the
+    seed's generator. :func:`simulate` uses exactly these, so a planner that executes its commands
+    with them can be replayed by ``simulate(legs, seed=seed)``.
+    """
+    return np.zeros(steps) if params.p_switch >= 1.0 else _rng(seed).random(steps)
+
+
 class Walker:
     """One walker: geometry, parameters and a mutable physical state, stepped one command at a time.
 
@@ -177,7 +187,7 @@ def simulate(legs, geometry: Geometry | None = None, params: WalkerParams | None
     w = Walker(geometry, params, seed)
     legs = _check_legs(legs, w.n_cirri)
     T = legs.shape[0]
-    us = np.zeros(T) if w.params.p_switch >= 1.0 else w.rng.random(T)
+    us = toggle_draws(w.params, T, w.rng)
     xyt = np.empty((T + 1, 3))
     modes = np.empty((T + 1, w.n_cirri), dtype=np.uint8)
     physics.rollout_inplace(w.state, legs - 1, us, w.prm, xyt, modes)
@@ -192,7 +202,7 @@ def simulate_states(legs, geometry: Geometry | None = None, params: WalkerParams
     """
     w = Walker(geometry, params, seed)
     legs = _check_legs(legs, w.n_cirri)
-    us = np.zeros(len(legs)) if w.params.p_switch >= 1.0 else w.rng.random(len(legs))
+    us = toggle_draws(w.params, len(legs), w.rng)
     out = np.empty((len(legs) + 1, w.state.shape[0]))
     out[0] = w.state
     for t, leg in enumerate(legs):
