@@ -14,6 +14,7 @@ import hashlib
 import math
 import re
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 
@@ -58,13 +59,13 @@ class Geometry:
         """Initial cell centre: the centroid of the cirrus bases."""
         return self.bases.mean(axis=0)
 
-    @property
+    @cached_property
     def span(self) -> float:
         """``D``: the largest distance between two cirrus bases (sets the rotational friction)."""
         diff = self.bases[:, None, :] - self.bases[None, :, :]
         return float(np.sqrt((diff**2).sum(axis=-1)).max())
 
-    @property
+    @cached_property
     def digest(self) -> str:
         """Short content hash of names and coordinates (identifies a layout in result files)."""
         h = hashlib.sha256()
