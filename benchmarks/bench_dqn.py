@@ -34,7 +34,7 @@ BEST = best_known(Problem.make(100))[0]
 
 
 def run_one(seed: int, episodes: int, out: Path) -> dict:
-    cmd = [sys.executable, "-c", "import sys; from walker.cli import main; sys.exit(main(sys.argv[1:]))",
+    cmd = [sys.executable, "-c", "import sys; from gait_search.cli import main; sys.exit(main(sys.argv[1:]))",
            "train-dqn", "--seed", str(seed), "--episodes", str(episodes), "--out", str(out), "--overwrite"]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()

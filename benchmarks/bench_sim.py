@@ -87,7 +87,7 @@ def main() -> None:
                          ["mcts", "--depth", "4", "--steps", "20", "--no-animation", "--overwrite", "--out", scratch]),
                         ("walker mcts --depth 4 --steps 20 (with the GIF)",
                          ["mcts", "--depth", "4", "--steps", "20", "--overwrite", "--out", scratch])):
-        cmd = [sys.executable, "-c", "import sys; from walker.cli import main; sys.exit(main(sys.argv[1:]))", *argv]
+        cmd = [sys.executable, "-c", "import sys; from gait_search.cli import main; sys.exit(main(sys.argv[1:]))", *argv]
         subprocess.run(cmd, capture_output=True, check=True)
         t = best_of(lambda: subprocess.run(cmd, capture_output=True, check=True), 5)
         print(f"{label}: {t:.2f} s (fresh process, best of 5)")

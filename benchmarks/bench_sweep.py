@@ -35,7 +35,7 @@ def bench_sweep() -> None:
     print("before:", load())
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "sweep"
-        cmd = [sys.executable, "-c", "import sys; from walker.cli import main; sys.exit(main())",
+        cmd = [sys.executable, "-c", "import sys; from gait_search.cli import main; sys.exit(main())",
                "sweep", "--depths", "1-10", "--steps", "15", "--seeds", "10", "--out", str(out)]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True)

@@ -36,6 +36,7 @@ from torch import nn
 
 import walker
 from walker import io as wio
+from gait_search.results import geometry_record
 from walker.env import EuplotesEnv, EuplotesVectorEnv
 from walker.errors import WalkerInputError
 from walker.gait import GaitRules
@@ -232,7 +233,7 @@ def td_targets(online_next: torch.Tensor, target_next: torch.Tensor, reward: tor
 
 def problem_record(problem: Problem) -> dict:
     """What a model or checkpoint stores of its problem (the layout as text: self-contained)."""
-    return {"geometry": wio.geometry_record(problem.geometry), "params": problem.params.to_dict(),
+    return {"geometry": geometry_record(problem.geometry), "params": problem.params.to_dict(),
             "rules": problem.rules.to_dict(), "steps": problem.steps}
 
 

@@ -33,8 +33,8 @@ def geometry_text(names, bases) -> str:
 
 @pytest.fixture
 def cli(capsys):
-    """``cli(*argv)`` runs ``walker.cli.main(argv)`` and returns ``(rc, stdout, stderr)``."""
-    from walker.cli import main
+    """``cli(*argv)`` runs ``gait_search.cli.main(argv)`` and returns ``(rc, stdout, stderr)``."""
+    from gait_search.cli import main
 
     def run(*argv):
         capsys.readouterr()  # drop anything printed before

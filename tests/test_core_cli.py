@@ -29,7 +29,7 @@ def test_no_arguments_shows_help(cli):
 
 
 def test_import_cli_is_light():
-    code = ("import walker.cli, sys; "
+    code = ("import gait_search.cli, sys; "
             "print(sorted(m for m in ('numba','torch','gymnasium','matplotlib') if m in sys.modules))")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
@@ -37,10 +37,10 @@ def test_import_cli_is_light():
 
 
 def test_console_script_help():
-    res = subprocess.run([sys.executable, "-c", "import sys; from walker.cli import main; sys.exit(main(['--help']))"],
+    res = subprocess.run([sys.executable, "-c", "import sys; from gait_search.cli import main; sys.exit(main(['--help']))"],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and "simulate" in res.stdout
-    res = subprocess.run([sys.executable, "-c", "import sys; from walker.cli import main; sys.exit(main(['simulate', '--legs', '99']))"],
+    res = subprocess.run([sys.executable, "-c", "import sys; from gait_search.cli import main; sys.exit(main(['simulate', '--legs', '99']))"],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and res.stdout == "" and res.stderr.count("\n") == 1 and "leg 99" in res.stderr
 

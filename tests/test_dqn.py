@@ -284,7 +284,7 @@ def test_bad_options_exit_2_with_one_line(cli, tmp_path, argv):
 
 
 def test_torch_is_imported_only_by_the_dqn_module():
-    code = ("import sys, walker, walker.cli, walker.env, gait_search.domain, gait_search.results, "
+    code = ("import sys, walker, gait_search.cli, walker.env, gait_search.domain, gait_search.results, "
             "gait_search.replay, gait_search.plan; "
             "bad = [m for m in ('torch', 'gait_search.dqn') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).parents[1])

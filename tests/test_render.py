@@ -11,7 +11,8 @@ from PIL import Image
 import walker
 from walker.errors import WalkerInputError
 from walker.geometry import default_geometry, parse_geometry
-from walker.io import geometry_record, write_json
+from walker.io import write_json
+from gait_search.results import geometry_record
 from walker.model import simulate, simulate_states
 from walker.params import WalkerParams
 
@@ -37,7 +38,7 @@ def _one_line_error(rc, out, err) -> str:
 
 
 def _run(capsys, *argv):
-    from walker.cli import main
+    from gait_search.cli import main
 
     capsys.readouterr()
     rc = main([str(a) for a in argv])
@@ -327,7 +328,7 @@ def test_cli_import_stays_light():
     import subprocess
     import sys
 
-    code = ("import sys, walker.cli, walker.render; "
+    code = ("import sys, gait_search.cli, walker.render; "
             "print(sorted(m for m in ('matplotlib', 'PIL', 'imageio_ffmpeg') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from walker.cli import main
+from gait_search.cli import main
 from walker.gait import GaitRules, encode
-from walker.io import parse_sequence
+from gait_search.results import parse_sequence
 from walker.model import simulate
 from walker.params import WalkerParams
 from gait_search import mcts as M

@@ -206,14 +206,14 @@ class _Core:
                                        f"not {random_heading!r}")
             theta = float(rng.uniform(-limit, limit)) if limit > 0 else 0.0
             c, sn = math.cos(theta), math.sin(theta)
-            ux = s[o["BX"]:o["BX"] + n] - s[physics.CX]
-            uy = s[o["BY"]:o["BY"] + n] - s[physics.CY]
+            ux = s[o["BASE_X"]:o["BASE_X"] + n] - s[physics.CX]
+            uy = s[o["BASE_Y"]:o["BASE_Y"] + n] - s[physics.CY]
             bx = s[physics.CX] + c * ux - sn * uy
             by = s[physics.CY] + sn * ux + c * uy
-            s[o["BX"]:o["BX"] + n] = bx
-            s[o["BY"]:o["BY"] + n] = by
-            s[o["PX"]:o["PX"] + n] = bx
-            s[o["PY"]:o["PY"] + n] = by
+            s[o["BASE_X"]:o["BASE_X"] + n] = bx
+            s[o["BASE_Y"]:o["BASE_Y"] + n] = by
+            s[o["TIP_X"]:o["TIP_X"] + n] = bx
+            s[o["TIP_Y"]:o["TIP_Y"] + n] = by
             s[physics.THETA] = theta
         return s
 

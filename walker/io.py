@@ -1,15 +1,14 @@
-"""Result files: atomic writes, the study's ``sequence.txt``, ``coordinates.csv`` and ``result.json``.
+"""File primitives: atomic writes (text, JSON, figures) and canonical JSON.
 
 Every file is written whole or not at all: into a temporary file beside the target, then renamed.
-``result.json`` is self-contained (it embeds the layout), so any saved result can be replayed or
-re-rendered without the files that made it.
+The result *format* of the planners (``result.json``, ``sequence.txt``, ...) belongs to the
+application: :mod:`gait_search.results`.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import re
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,11 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from walker.errors import WalkerInputError
-from walker.geometry import Geometry, parse_geometry
 
-DEFAULT_OUTPUT_ROOT = Path("outputs")
-RESULT_KEYS = ("legs", "distance_x", "x", "y", "theta", "planner", "settings", "rules", "params", "geometry",
-               "seed", "version", "search_seconds")
 
 
 def _umask() -> int:
@@ -85,172 +80,6 @@ def read_json(path: str | Path) -> object:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise WalkerInputError(f"{p}: not valid JSON ({exc})") from None
 
-
-# -- output folders -----------------------------------------------------------------------------
-
-def prepare_out_dir(out: str | Path | None, default_name: str, overwrite: bool = False,
-                    marker: str = "result.json") -> Path:
-    """The folder a run writes into, created; never one that already holds a previous run.
-
-    With ``out=None`` the folder is ``outputs/<default_name>``, suffixed ``-2``, ``-3``, ... if
-    taken. An explicit ``out`` that already holds ``marker`` is refused unless ``overwrite``.
-    """
-    if out is None:
-        base = DEFAULT_OUTPUT_ROOT / default_name
-        path, k = base, 1
-        while (path / marker).exists():
-            k += 1
-            path = base.with_name(f"{base.name}-{k}")
-    else:
-        path = Path(out)
-        if path.exists() and not path.is_dir():
-            raise WalkerInputError(f"--out {path}: exists and is not a folder")
-        if (path / marker).exists() and not overwrite:
-            raise WalkerInputError(f"--out {path}: already holds a previous run ({marker}); "
-                                   "choose another folder or pass --overwrite")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise WalkerInputError(f"--out {path}: cannot create folder ({exc.strerror or exc})") from None
-    return path
-
-
-# -- sequence.txt (the study's format) -------------------------------------------------------------
-
-def format_sequence(planner: str, legs, modes, x, y) -> str:
-    """``Trajectory MCTS:``, one ``State: [...], Action: legK`` line per step (the state before the
-    action), a blank line, ``Coordinates:`` and one ``(x, y)`` line per state (T+1, index 0 the start)
-    relative to the start, six decimals."""
-    lines = [f"Trajectory {planner.upper()}:"]
-    for t, leg in enumerate(legs):
-        state = ", ".join(str(int(m)) for m in modes[t])
-        lines.append(f"State: [{state}], Action: leg{int(leg)}")
-    lines += ["", "Coordinates:"]
-    x0, y0 = float(x[0]), float(y[0])
-    lines += [f"({float(xi) - x0:.6f}, {float(yi) - y0:.6f})" for xi, yi in zip(x, y)]
-    return "\n".join(lines) + "\n"
-
-
-_STATE_LINE = re.compile(r"^State:\s*\[([0-9,\s]*)\],\s*Action:\s*leg(\d+)\s*$")
-_COORD_LINE = re.compile(r"^\(\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*\)\s*$")
-
-
-def parse_sequence(text: str, source: str = "sequence.txt") -> dict:
-    """Parse ``sequence.txt`` back: ``planner``, ``states`` (mode lists), ``legs`` and ``coordinates``."""
-    lines = text.splitlines()
-    if not lines or not lines[0].startswith("Trajectory ") or not lines[0].endswith(":"):
-        raise WalkerInputError(f"{source}:1: expected a 'Trajectory NAME:' line")
-    planner = lines[0][len("Trajectory "):-1]
-    states, legs, coords = [], [], []
-    i = 1
-    while i < len(lines) and lines[i].strip():
-        m = _STATE_LINE.match(lines[i].strip())
-        if m is None:
-            raise WalkerInputError(f"{source}:{i + 1}: expected 'State: [...], Action: legK'")
-        states.append([int(v) for v in m.group(1).split(",") if v.strip()])
-        legs.append(int(m.group(2)))
-        i += 1
-    i += 1
-    if i >= len(lines) or lines[i].strip() != "Coordinates:":
-        raise WalkerInputError(f"{source}:{i + 1}: expected 'Coordinates:'")
-    for j in range(i + 1, len(lines)):
-        if not lines[j].strip():
-            continue
-        m = _COORD_LINE.match(lines[j].strip())
-        if m is None:
-            raise WalkerInputError(f"{source}:{j + 1}: expected '(x, y)'")
-        coords.append((float(m.group(1)), float(m.group(2))))
-    return {"planner": planner, "states": states, "legs": legs, "coordinates": coords}
-
-
-# -- coordinates.csv -------------------------------------------------------------------------------
-
-def format_coordinates_csv(legs, x, y, theta, gait_states) -> str:
-    """One row per state t = 0..T: ``step, x, y, theta, gait_state, commanded_leg`` (the leg of step t;
-    0 on row 0). Coordinates are absolute, at full precision."""
-    rows = ["step,x,y,theta,gait_state,commanded_leg"]
-    for t in range(len(x)):
-        leg = int(legs[t - 1]) if t > 0 else 0
-        rows.append(f"{t},{float(x[t])!r},{float(y[t])!r},{float(theta[t])!r},{int(gait_states[t])},{leg}")
-    return "\n".join(rows) + "\n"
-
-
-# -- result.json -------------------------------------------------------------------------------------
-
-def load_result(path: str | Path) -> dict:
-    """Read and check a ``result.json``; errors name the file and the missing or bad key."""
-    data = read_json(path)
-    if not isinstance(data, dict):
-        raise WalkerInputError(f"{path}: a result file holds a JSON object")
-    for key in RESULT_KEYS:
-        if key not in data:
-            raise WalkerInputError(f"{path}: missing key {key!r}")
-
-    def numbers(v) -> bool:
-        return isinstance(v, list) and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)
-
-    if not isinstance(data["legs"], list) or not all(isinstance(v, int) and not isinstance(v, bool)
-                                                     for v in data["legs"]):
-        raise WalkerInputError(f"{path}: 'legs' must be a list of integers")
-    for key in ("x", "y", "theta"):
-        if not numbers(data[key]):
-            raise WalkerInputError(f"{path}: {key!r} must be a list of numbers")
-    if not isinstance(data["params"], dict):
-        raise WalkerInputError(f"{path}: 'params' must be an object of model parameters")
-    seed = data["seed"]
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        raise WalkerInputError(f"{path}: 'seed' must be an integer or null")
-    return data
-
-
-def replay_result(path: str | Path):
-    """Load a ``result.json`` and re-simulate it: ``(result, geometry, params, states)``.
-
-    ``states`` is the (T+1, S) array of :func:`walker.model.simulate_states`. The replayed centre
-    must match the stored ``x`` to 1e-9 (relative for large values), else the file was made by
-    another model; every problem raises :class:`WalkerInputError` naming the file.
-    """
-    from walker.model import simulate_states
-    from walker.params import WalkerParams
-
-    result = load_result(path)
-    geometry = result_geometry(result, str(path))
-    try:
-        params = WalkerParams(**result["params"])
-    except (TypeError, WalkerInputError) as exc:
-        raise WalkerInputError(f"{path}: 'params': {exc}") from None
-    try:
-        states = simulate_states(result["legs"], geometry, params, seed=result["seed"])
-    except WalkerInputError as exc:
-        raise WalkerInputError(f"{path}: {exc}") from None
-    stored = np.asarray(result["x"], dtype=np.float64)
-    if stored.shape[0] != states.shape[0]:
-        raise WalkerInputError(f"{path}: 'x' holds {stored.shape[0]} values but the {len(result['legs'])} legs "
-                               f"give {states.shape[0]} states")
-    replayed = states[:, 0]
-    err = np.abs(replayed - stored)
-    tol = 1e-9 * np.maximum(1.0, np.abs(stored))
-    if not np.all(err <= tol):
-        t = int(np.argmax(err - tol))
-        raise WalkerInputError(f"{path}: replaying the legs does not reproduce the stored x (step {t}: "
-                               f"{replayed[t]!r} vs {stored[t]!r}); the file was made by another model")
-    if not np.isfinite(replayed).all():
-        raise WalkerInputError(f"{path}: the replayed trajectory is not finite")
-    return result, geometry, params, states
-
-
-def result_geometry(result: dict, source: str = "result.json") -> Geometry:
-    """The layout embedded in a result file."""
-    g = result.get("geometry")
-    if not isinstance(g, dict) or "text" not in g:
-        raise WalkerInputError(f"{source}: 'geometry' has no embedded layout text")
-    return parse_geometry(g["text"], f"{source}[geometry]", g.get("name"))
-
-
-def geometry_record(geometry: Geometry) -> dict:
-    """How a layout is recorded in result files (with its text, so results are self-contained)."""
-    return {"name": geometry.name, "digest": geometry.digest, "n_cirri": geometry.n_cirri,
-            "names": list(geometry.names), "text": geometry.to_text()}
 
 
 def as_float_list(a) -> list[float]:

@@ -151,11 +151,11 @@ class Walker:
 
     @property
     def bases(self) -> np.ndarray:
-        return np.stack([self._block("BX"), self._block("BY")], axis=1)
+        return np.stack([self._block("BASE_X"), self._block("BASE_Y")], axis=1)
 
     @property
     def attachments(self) -> np.ndarray:
-        return np.stack([self._block("PX"), self._block("PY")], axis=1)
+        return np.stack([self._block("TIP_X"), self._block("TIP_Y")], axis=1)
 
     @property
     def stretch(self) -> np.ndarray:

@@ -323,7 +323,8 @@ class FrameRenderer:
         n = self.n
         s = state
         cx, cy, theta = float(s[layout.CX]), float(s[layout.CY]), float(s[layout.THETA])
-        bx, by, px, py, mode = (layout.block(s, name, n) for name in ("BX", "BY", "PX", "PY", "MODE"))
+        bx, by, px, py, mode = (layout.block(s, which, n) for which in
+                                  (layout.BASE_X, layout.BASE_Y, layout.TIP_X, layout.TIP_Y, layout.MODE))
         moving = mode != 0.0
         attached = ~moving
 

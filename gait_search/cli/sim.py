@@ -7,8 +7,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from walker.cli import app
-from walker.cli.common import OutputFormat, parse_int_list, physics_options
+from gait_search.cli import app
+from gait_search.cli.common import OutputFormat, parse_int_list, physics_options
 
 
 @app.command()

@@ -8,9 +8,9 @@ from typing import Annotated, Optional
 
 import typer
 
-from walker.cli import app
-from walker.cli.common import physics_options, rules_options
-from walker.cli.search import summary, write_plan_folder
+from gait_search.cli import app
+from gait_search.cli.common import physics_options, rules_options
+from gait_search.cli.search import summary, write_plan_folder
 
 _L = "Learning"
 _R = "Run"
@@ -24,7 +24,7 @@ def _check(cond: bool, message: str) -> None:
 
 
 def _hidden(text: str) -> tuple[int, ...]:
-    from walker.cli.common import parse_int_list
+    from gait_search.cli.common import parse_int_list
 
     sizes = parse_int_list(text, "--hidden")
     _check(len(sizes) > 0 and all(s >= 1 for s in sizes), f"--hidden must list positive layer sizes, not {text!r}")
@@ -107,7 +107,7 @@ def train_dqn(
     Ctrl-C checkpoints and writes everything so far; --resume DIR continues.
     """
     from walker.errors import WalkerInputError
-    from walker.io import prepare_out_dir
+    from gait_search.results import prepare_out_dir
 
     _check(episodes is None or episodes >= 1, f"--episodes must be >= 1, not {episodes}")
     for name, value in (("--max-steps", max_steps), ("--eval-every", eval_every), ("--eval-steps", eval_steps),
@@ -135,7 +135,7 @@ def train_dqn(
 
     from gait_search.domain import Problem
     from gait_search.dqn import DQNConfig, DQNTrainer, load_model, plot_visits
-    from walker.progress import progress_bar
+    from gait_search.cli.progress import progress_bar
 
     if resume is not None:
         trainer = DQNTrainer.load_checkpoint(ckpt, episodes)
@@ -178,7 +178,7 @@ def play_dqn(
     fps: Annotated[int, typer.Option(help="Animation frames per second.")] = 10,
 ):
     """Roll out a trained DQN greedily (gait rules on) and write its result folder."""
-    from walker.io import prepare_out_dir
+    from gait_search.results import prepare_out_dir
 
     _check(steps >= 1, f"--steps must be >= 1, not {steps}")
     _check(fps >= 1, f"--fps must be >= 1, not {fps}")

@@ -10,9 +10,9 @@ from typing import Annotated, List, Optional
 
 import typer
 
-from walker.cli import app
+from gait_search.cli import app
 from gait_search import options
-from walker.cli.common import OutputFormat, choice_enum, physics_options, rules_options
+from gait_search.cli.common import OutputFormat, choice_enum, physics_options, rules_options
 
 
 SweepPlanner = choice_enum("SweepPlanner", options.PLANNERS)
@@ -59,8 +59,8 @@ def sweep(
     Cells run in parallel processes; rerun with the same --out to resume (Ctrl-C keeps finished cells).
     """
     from walker.errors import WalkerInputError
-    from walker.io import prepare_out_dir
-    from walker.progress import progress_bar
+    from gait_search.results import prepare_out_dir
+    from gait_search.cli.progress import progress_bar
     from gait_search.sweep import parse_assignment, parse_list, parse_seeds, run_sweep, setting_names, sweep_figure
 
     name = planner.value
@@ -154,8 +154,8 @@ def compare(
 ):
     """Random, greedy, beam and MCTS (and a trained DQN) on one horizon: table, compare.csv, compare.png."""
     from walker.errors import WalkerInputError
-    from walker.io import prepare_out_dir
-    from walker.progress import progress_bar
+    from gait_search.results import prepare_out_dir
+    from gait_search.cli.progress import progress_bar
     from gait_search.compare import parse_planners, run_compare, write_compare
     from gait_search.sweep import parse_seeds
 
@@ -214,7 +214,7 @@ def load_analysis_input(path: Path):
     import numpy as np
 
     from walker.errors import WalkerInputError
-    from walker.io import load_result, result_geometry
+    from gait_search.results import load_result, result_geometry
     from walker.model import simulate
     from walker.params import WalkerParams
 

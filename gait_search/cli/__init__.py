@@ -23,10 +23,10 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-from walker.cli import sim as _sim  # noqa: E402,F401  (registers commands)
-from walker.cli import search as _search  # noqa: E402,F401
+from gait_search.cli import sim as _sim  # noqa: E402,F401  (registers commands)
+from gait_search.cli import search as _search  # noqa: E402,F401
 
-for _optional in ("walker.cli.render", "walker.cli.learn", "walker.cli.research"):
+for _optional in ("gait_search.cli.render", "gait_search.cli.learn", "gait_search.cli.research"):
     try:
         __import__(_optional)
     except ModuleNotFoundError as _exc:  # a module of this package not written yet

@@ -8,15 +8,15 @@ from typing import Annotated, Optional
 
 import typer
 
-from walker.cli import app
+from gait_search.cli import app
 from gait_search import options
-from walker.cli.common import choice_enum, planner_command
+from gait_search.cli.common import choice_enum, planner_command
 
 
 def write_plan_folder(plan, out, animation: bool, fps: int) -> None:
     """Write a plan's result folder, with a progress bar while the pictures are drawn."""
     from gait_search.results import write_plan
-    from walker.progress import progress_bar
+    from gait_search.cli.progress import progress_bar
 
     with progress_bar("drawing", total=len(plan.legs) + 1) as update:
         write_plan(plan, out, animation=animation, fps=fps, progress=lambda i, n: update(i, n))
@@ -34,8 +34,8 @@ def summary(plan) -> str:
 def run_planner(name: str, plan_fn, run, geometry, params, rules, label: str) -> None:
     """Plan (progress after ~1 s), write the result folder, print the summary line."""
     from gait_search.domain import Problem
-    from walker.io import prepare_out_dir
-    from walker.progress import progress_bar
+    from gait_search.results import prepare_out_dir
+    from gait_search.cli.progress import progress_bar
 
     problem = Problem(geometry, params, rules, run.steps)
     out = prepare_out_dir(run.out, f"{name}_{label}_steps{run.steps}_seed{run.seed}", run.overwrite)

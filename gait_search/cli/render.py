@@ -6,7 +6,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from walker.cli import app
+from gait_search.cli import app
 
 
 @app.command()
@@ -34,8 +34,8 @@ def render(
     if out.resolve() == result.resolve():
         raise WalkerInputError(f"--out {out}: would overwrite the result file")
 
-    from walker.io import replay_result
-    from walker.progress import progress_bar
+    from gait_search.results import replay_result
+    from gait_search.cli.progress import progress_bar
     from walker.render import save_animation
 
     res, geometry, _params, states = replay_result(result)
