@@ -2,6 +2,10 @@
 
     python benchmarks/bench_dqn.py [--seeds 0,1,2] [--episodes 500] [--keep DIR]
 
+The issue's target: >= 19.98 greedy 100-step distance (sb3-contrib MaskablePPO's figure at 100k
+env steps) with zero rule breaks in <= 90 s wall, at the default settings; each seed and the mean
+are printed.
+
 Runs the real command (``walker train-dqn --seed S --out DIR``, a fresh process per seed) and
 prints, as markdown: the whole command's wall time and user CPU time (imports, training, the
 greedy rollout, all pictures and the GIF), the training loop's own time, the greedy 100-step
@@ -29,6 +33,7 @@ import numpy as np
 from gait_search.baselines import random_plan
 from gait_search.domain import Problem
 from gait_search.reference import best_known
+from gait_search.stats import sample_sd
 
 BEST = best_known(Problem.make(100))[0]
 
@@ -57,7 +62,7 @@ def run_one(seed: int, episodes: int, out: Path) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seeds", default="0", help="comma-separated training seeds")
+    ap.add_argument("--seeds", default="0,1,2", help="comma-separated training seeds")
     ap.add_argument("--episodes", type=int, default=500)
     ap.add_argument("--random-seeds", type=int, default=100)
     ap.add_argument("--keep", type=Path, default=None, help="keep the result folders under this folder")
@@ -65,7 +70,7 @@ def main() -> None:
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
 
     problem = Problem.make(100)
-    rand = np.array([random_plan(problem, s).distance_x for s in range(args.random_seeds)])
+    rand = np.array([random_plan(problem, seed=s).distance_x for s in range(args.random_seeds)])
 
     root = args.keep or Path(tempfile.mkdtemp(prefix="bench_dqn_"))
     runs = [run_one(s, args.episodes, root / f"seed{s}") for s in seeds]
@@ -78,7 +83,12 @@ def main() -> None:
         print(f"| {r['seed']} | {r['wall']:.1f} s | {r['user']:.1f} s | {r['train']:.1f} s | {r['distance']:.4f} | "
               f"{r['distance'] / BEST:.1%} | {r['distance'] / rand.mean():.2f} | {r['best_episode']} | "
               f"{r['rule_breaks']} |")
-    print(f"\nrandom legal policy, 100 steps, {args.random_seeds} seeds: {rand.mean():.4f} ± {rand.std():.4f} "
+    if len(runs) > 1:
+        mean = {k: float(np.mean([r[k] for r in runs])) for k in ("wall", "user", "train", "distance")}
+        print(f"| mean | {mean['wall']:.1f} s | {mean['user']:.1f} s | {mean['train']:.1f} s | "
+              f"{mean['distance']:.4f} | {mean['distance'] / BEST:.1%} | {mean['distance'] / rand.mean():.2f} | | "
+              f"{sum(r['rule_breaks'] for r in runs)} |")
+    print(f"\nrandom legal policy, 100 steps, {args.random_seeds} seeds: {rand.mean():.4f} ± {sample_sd(rand):.4f} "
           f"({rand.mean() / BEST:.1%} of best known)\n")
 
     every = max(1, len(runs[0]["curve"]) // 10)

@@ -16,14 +16,15 @@ import numpy as np
 
 from gait_search.baselines import random_plan
 from gait_search.beam import beam_search, greedy_plan
+from gait_search.configs import GreedyConfig
 from gait_search.domain import Problem
 from gait_search.mcts import MCTSConfig, mcts_plan
 from gait_search.reference import BEST_KNOWN
 
 PLANNERS = {
-    "random legal": lambda p, s: random_plan(p, s),
-    "greedy, immediate reward (the study's)": lambda p, s: greedy_plan(p, "immediate", "lowest", s),
-    "greedy, lagged (default)": lambda p, s: greedy_plan(p, "lagged", "random", s),
+    "random legal": lambda p, s: random_plan(p, seed=s),
+    "greedy, immediate reward (the study's)": lambda p, s: greedy_plan(p, GreedyConfig("immediate", "lowest"), s),
+    "greedy, lagged (default)": lambda p, s: greedy_plan(p, GreedyConfig("lagged", "random"), s),
     "beam, width 1000": lambda p, s: beam_search(p, 1000, s),
     "MCTS, study-like (zero leaf, mean backup, c=1)": lambda p, s: mcts_plan(
         p, MCTSConfig(leaf="zero", backup="mean", final="value", exploration=1.0), s),

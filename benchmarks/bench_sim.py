@@ -17,6 +17,7 @@ import numpy as np
 
 from walker import physics
 from walker.geometry import default_geometry
+from walker.layout import HEADER
 from walker.model import Walker
 from walker.params import WalkerParams
 
@@ -43,7 +44,7 @@ def main() -> None:
     T = 1_000_000
     legs = rng.integers(0, n, T)
     us = np.zeros(T)
-    xyt, modes = np.empty((T + 1, 3)), np.empty((T + 1, n), np.uint8)
+    xyt, modes = np.empty((T + 1, HEADER)), np.empty((T + 1, n), np.uint8)  # x, y, theta per step
     physics.rollout_inplace(s0.copy(), legs[:10], us[:10], prm, xyt[:11], modes[:11])
     t = best_of(lambda: physics.rollout_inplace(s0.copy(), legs, us, prm, xyt, modes), 3)
     print(f"scalar kernel (rollout, recording every state): {T / t / 1e6:.2f} M steps/s  ({t / T * 1e9:.0f} ns/step)")

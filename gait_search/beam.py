@@ -2,28 +2,36 @@
 
 At every step each of the ``width`` kept sequences is extended by every legal command, all
 candidates are stepped with the physics kernel, and the ``width`` best survive. Candidates are
-ranked by ``x(t+1)`` plus the displacement that is already committed (``lookahead`` = 2: the next
-two steps, which no command can change, clipped to the horizon), i.e. by the exact position two
-steps ahead; at the horizon the ranking is ``x(T)`` itself, the objective. Ties are broken at
+ranked by ``x(t+1)`` plus the displacement that is already committed (``lookahead = LAG``: the
+next two steps, which no command can change, clipped to the horizon), i.e. by the exact position
+``LAG`` steps ahead; at the horizon the ranking is ``x(T)`` itself, the objective. Ties are broken at
 random from the seed (or by lowest leg, like Python's ``max``, with ``random_ties=False``).
 
+When commands may fail (``p_switch < 1``) both run closed loop: they plan as if every command
+succeeds, execute with the world's toggle draws, and re-plan from the real state whenever an
+outcome differs from the plan. With ``p_switch = 1`` nothing ever differs: one search, as before.
+
 Greedy is beam search of width 1. With ``lookahead=0`` it ranks by the immediate reward, which no
-command can change (a command moves the cell two steps later), so every choice is a tie: that is
-the study's one-step greedy planner (0.09 in 20 steps with lowest-leg ties).
+command can change (a command moves the cell ``LAG`` steps later), so every choice is a tie: that
+is the study's one-step greedy planner (0.09 in 20 steps with lowest-leg ties).
+
+Settings: :class:`gait_search.configs.BeamConfig` and :class:`gait_search.configs.GreedyConfig`.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import asdict, replace
 
 import numpy as np
 from numba import njit
 
-from walker.errors import WalkerInputError
-from walker.physics import CX
-from gait_search.domain import Problem, domain_committed, domain_legal, domain_step
-from gait_search.options import GREEDY_SCORES, TIE_RULES
-from gait_search.plan import Plan, execute
+from gait_search.configs import BeamConfig, GreedyConfig
+from walker.model import toggle_draws
+from walker.params import PRM_P_SWITCH
+from gait_search.domain import (LAG, NO_LEG, Problem, domain_committed, domain_execute, domain_legal,
+                                domain_n_actions, domain_progress, domain_step)
+from gait_search.plan import Plan, execute, warm_up
 from gait_search.rng import make_rng, randint
 
 
@@ -36,7 +44,7 @@ def beam_step(states, prev, n_beams, t, steps, lookahead, random_ties, prm, min_
     and ``leg_out`` (W,) record where each survivor came from. Returns 0 when no command is legal.
     """
     width = states.shape[0]
-    n = (states.shape[1] - 3) // 7
+    n = domain_n_actions(states[0])
     mask = np.zeros(n, np.bool_)
     horizon = min(lookahead, steps - t - 1)
     nc = 0
@@ -46,7 +54,7 @@ def beam_step(states, prev, n_beams, t, steps, lookahead, random_ties, prm, min_
             if mask[k]:
                 cand[nc] = states[b]
                 domain_step(cand[nc], k, prm, rng)
-                cand_score[nc] = cand[nc, CX] + domain_committed(cand[nc], prm, horizon)
+                cand_score[nc] = domain_progress(cand[nc]) + domain_committed(cand[nc], prm, horizon)
                 cand_parent[nc] = b
                 cand_leg[nc] = k
                 nc += 1
@@ -68,21 +76,26 @@ def beam_step(states, prev, n_beams, t, steps, lookahead, random_ties, prm, min_
     return kept
 
 
-def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, seed, progress=None):
-    """Run the beam; returns (1-based legs, interrupted). Ctrl-C keeps the best partial sequence."""
+def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, progress=None, start=None):
+    """Run the beam; returns (1-based legs, interrupted). Ctrl-C keeps the best partial sequence.
+
+    ``start = (state, previous 0-based leg, commands done, kernel params)`` searches the rest of
+    the horizon from there (the closed loop's re-plans); by default, the whole horizon from the start.
+    """
     n, size = problem.n_cirri, problem.initial_state().shape[0]
-    prm, rules, rng = problem.kernel_params(), problem.rules, make_rng(seed)
+    s0, prev0, t0, prm = start or (problem.initial_state(), NO_LEG, 0, problem.kernel_params())
+    rules = problem.rules
     states = np.empty((width, size))
-    states[0] = problem.initial_state()
-    prev = np.full(width, -1, np.int64)
+    states[0] = s0
+    prev = np.full(width, prev0, np.int64)
     cap = width * n
     cand, cand_parent, cand_leg, cand_score = (np.empty((cap, size)), np.empty(cap, np.int64),
                                                np.empty(cap, np.int64), np.empty(cap))
     parents = np.zeros((problem.steps, width), np.int64)
     legs = np.zeros((problem.steps, width), np.int64)
-    n_beams, done, interrupted = 1, 0, False
+    n_beams, done, interrupted = 1, t0, False
     try:
-        for t in range(problem.steps):
+        for t in range(t0, problem.steps):
             kept = beam_step(states, prev, n_beams, t, problem.steps, lookahead, random_ties, prm,
                              rules.min_attached, rules.no_repeat, rng, cand, cand_parent, cand_leg, cand_score,
                              parents[t], legs[t])
@@ -93,41 +106,81 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, see
                 progress(done, problem.steps)
     except KeyboardInterrupt:
         interrupted = True
-    seq = np.empty(done, np.int64)
+    seq = np.empty(done - t0, np.int64)
     b = 0  # survivors are sorted: row 0 is the best
-    for t in range(done - 1, -1, -1):
-        seq[t] = legs[t, b]
+    for t in range(done - 1, t0 - 1, -1):
+        seq[t - t0] = legs[t, b]
         b = parents[t, b]
     return seq + 1, interrupted
 
 
+def _closed_loop(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, seed, progress=None):
+    """Plan, execute with the world's toggle draws, re-plan whenever the outcome differs from the plan.
+
+    The plan assumes every command succeeds (the most likely outcome); a failed toggle leaves the
+    walker elsewhere, and the rest of the horizon is searched again from where it really is. The
+    real outcomes are ``walker.model.toggle_draws``, so ``simulate(legs, seed=seed)`` replays the run.
+    Returns (1-based legs, interrupted, number of re-plans).
+    """
+    world = problem.kernel_params()
+    model = world.copy()
+    model[PRM_P_SWITCH] = 1.0
+    draws = toggle_draws(problem.params, problem.steps, seed)
+    state, prev, taken, replans = problem.initial_state(), NO_LEG, [], 0
+    plan, expected = np.empty(0, np.int64), state
+    try:
+        while len(taken) < problem.steps:
+            if len(plan) == 0 or not np.array_equal(state, expected):
+                plan, stopped = _search(problem, width, lookahead, random_ties, rng, None,
+                                        (state, prev, len(taken), model))
+                replans += 1
+                if stopped or len(plan) == 0:
+                    break
+            leg, plan = int(plan[0]) - 1, plan[1:]
+            expected = state.copy()
+            domain_execute(expected, leg, 0.0, model)
+            domain_execute(state, leg, draws[len(taken)], world)
+            taken.append(leg + 1)
+            prev = leg
+            if progress is not None:
+                progress(len(taken), problem.steps)
+    except KeyboardInterrupt:
+        return np.array(taken, np.int64), True, replans
+    return np.array(taken, np.int64), False, replans
+
+
 def _plan(problem, name, settings, width, lookahead, random_ties, seed, progress) -> Plan:
+    rng = make_rng(seed)
+    warm_up(_search, replace(problem, steps=1), 1, lookahead, random_ties, rng)  # kernels loaded, not timed
     t0 = time.perf_counter()
-    legs, interrupted = _search(problem, width, lookahead, random_ties, seed, progress)
+    extras = {}
+    if problem.params.p_switch >= 1.0:  # a deterministic walker: the plan is what happens
+        legs, interrupted = _search(problem, width, lookahead, random_ties, rng, progress)
+    else:
+        legs, interrupted, extras["replans"] = _closed_loop(problem, width, lookahead, random_ties, rng, seed,
+                                                            progress)
     elapsed = time.perf_counter() - t0
-    if interrupted:
-        problem = Problem(problem.geometry, problem.params, problem.rules, len(legs))
-    return execute(problem, name, settings, legs, seed, elapsed, {"interrupted": interrupted})
+    return execute(problem, name, settings, legs, seed, elapsed, {"interrupted": interrupted, **extras})
+
+
+def beam_plan(problem: Problem, config: BeamConfig | None = None, seed: int | None = 0, progress=None) -> Plan:
+    """Beam search of ``config.width`` over ``problem.steps`` commands (see module docstring)."""
+    config = config or BeamConfig()
+    return _plan(problem, "beam", asdict(config), config.width, LAG, True, seed, progress)
 
 
 def beam_search(problem: Problem, width: int = 1000, seed: int | None = 0, progress=None) -> Plan:
-    """Beam search of ``width`` over ``problem.steps`` commands (see module docstring)."""
-    if width < 1:
-        raise WalkerInputError(f"beam width must be >= 1, not {width}")
-    return _plan(problem, "beam", {"width": int(width)}, int(width), 2, True, seed, progress)
+    """:func:`beam_plan` with the width as an argument (the notebooks' and benchmarks' spelling)."""
+    return beam_plan(problem, BeamConfig(width=width), seed, progress)
 
 
-def greedy_plan(problem: Problem, score: str = "lagged", ties: str = "random", seed: int | None = 0,
-                progress=None) -> Plan:
+def greedy_plan(problem: Problem, config: GreedyConfig | None = None, seed: int | None = 0, progress=None) -> Plan:
     """One-step greedy: the command whose own effect is best.
 
-    ``score="lagged"`` ranks a command by the displacement it causes (x two steps ahead, exactly
-    known); ``"immediate"`` by the reward of the step itself (the study's planner; it cannot see
-    any command's effect). ``ties``: ``random`` (from the seed) or ``lowest`` leg.
+    ``score="lagged"`` ranks a command by the displacement it causes (x ``LAG`` steps ahead,
+    exactly known); ``"immediate"`` by the reward of the step itself (the study's planner; it
+    cannot see any command's effect). ``ties``: ``random`` (from the seed) or ``lowest`` leg.
     """
-    if score not in GREEDY_SCORES:
-        raise WalkerInputError(f"greedy score must be one of {', '.join(GREEDY_SCORES)}, not {score!r}")
-    if ties not in TIE_RULES:
-        raise WalkerInputError(f"tie rule must be one of {', '.join(TIE_RULES)}, not {ties!r}")
-    return _plan(problem, "greedy", {"score": score, "ties": ties}, 1, 2 if score == "lagged" else 0,
-                 ties == "random", seed, progress)
+    config = config or GreedyConfig()
+    return _plan(problem, "greedy", asdict(config), 1, LAG if config.score == "lagged" else 0,
+                 config.ties == "random", seed, progress)

@@ -1,7 +1,7 @@
 """Planner comparison on one horizon: random, greedy, beam, MCTS (and a trained DQN), several seeds each.
 
 The study compared MCTS with DQN and random steps by eye; :func:`run_compare` runs every
-(planner, seed) cell in parallel (the cell engine of :mod:`gait_search.sweep`) and
+(planner, seed) cell in parallel (the cell engine of :mod:`gait_search.cells`) and
 :func:`write_compare` writes
 
 * ``compare.csv``: one row per (planner, seed): distance, fraction of the best beam result,
@@ -27,10 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from walker.errors import WalkerInputError
-from gait_search import sweep as _sweep
+from gait_search import planners as registry
+from gait_search.cells import run_cells
+from gait_search.planners import HORIZON
+from gait_search.stats import sample_sd
 
 DEFAULT_PLANNERS = ("random", "greedy", "beam", "mcts")
-KNOWN = ("random", "greedy", "beam", "mcts", "dqn")
 COLORS = {"random": "#8c8c8c", "greedy": "#2a7a3a", "beam": "#1f5fa8", "mcts": "#e8731a", "dqn": "#7a3a9a"}
 
 
@@ -55,8 +57,7 @@ def parse_planners(text: str) -> list[str]:
     if not names:
         raise WalkerInputError("--planners: no planner given")
     for p in names:
-        if p not in KNOWN:
-            raise WalkerInputError(f"--planners: unknown planner {p!r}; choose from {', '.join(KNOWN)}")
+        registry.get(p, "--planners: planner")
     if "dqn" in names:
         raise WalkerInputError("--planners: give the DQN as --dqn MODEL")
     out = []
@@ -74,20 +75,21 @@ def planner_settings(planners, overrides: dict[str, dict] | None = None) -> dict
             raise WalkerInputError(f"--set {p}.NAME=...: {p} is not among the compared planners ({', '.join(planners)})")
     out = {}
     for p in planners:
-        s = dict(_sweep.planner_defaults(p))
+        spec = registry.get(p)
+        s = spec.defaults()
         for name, value in overrides.get(p, {}).items():
             name = name.replace("-", "_")
-            if name == _sweep.HORIZON:
+            if name == HORIZON:
                 raise WalkerInputError("--set: the horizon is --steps, for every planner at once")
-            s[name] = _sweep.convert_setting(p, name, value, "--set")
-        _sweep.check_settings(p, s)
+            s[name] = spec.convert(name, value, "--set")
+        spec.make(**s)  # refused here, before any cell runs
         out[p] = s
     return out
 
 
 def run_compare(steps: int = 20, seeds=range(10), planners=DEFAULT_PLANNERS, settings: dict[str, dict] | None = None,
                 dqn_model: str | Path | None = None, geometry=None, params=None, rules=None,
-                workers: int | None = None, progress=None) -> CompareResult:
+                workers: int | None = None, progress=None, scheduler: str | None = None) -> CompareResult:
     """Run every planner on the same ``steps``-command problem for every seed.
 
     Args:
@@ -97,6 +99,8 @@ def run_compare(steps: int = 20, seeds=range(10), planners=DEFAULT_PLANNERS, set
             (``gait_search.dqn.play(model, problem, seed)``).
         workers: worker processes (default ``os.cpu_count()``; 1 = in this process).
         progress: ``progress(done, total)`` after every finished cell.
+        scheduler: a Dask scheduler address (``tcp://HOST:PORT``) to run the cells on instead of
+            the local pool (:func:`gait_search.cells.run_cells`).
     """
     from walker.gait import GaitRules
     from walker.geometry import default_geometry
@@ -109,14 +113,14 @@ def run_compare(steps: int = 20, seeds=range(10), planners=DEFAULT_PLANNERS, set
         raise WalkerInputError(f"--steps must be >= 1, not {steps}")
     planners = list(planners)
     for p in planners:
-        if p not in KNOWN or p == "dqn":
-            raise WalkerInputError(f"unknown planner {p!r}; choose from {', '.join(DEFAULT_PLANNERS)}")
+        if p == "dqn" or not registry.get(p).command:
+            raise WalkerInputError(f"unknown planner {p!r}; choose from {', '.join(registry.names(True))}")
     all_settings = planner_settings(planners, settings)
     if dqn_model is not None:
         model = Path(dqn_model)
         if not model.exists():
             raise WalkerInputError(f"--dqn {model}: no such file")
-        _sweep.dqn_play()  # the module must be there before any work starts
+        registry.require_torch()  # the DQN must be loadable before any work starts
         planners.append("dqn")
         all_settings["dqn"] = {"model": str(model)}
     seeds = sorted({int(s) for s in seeds})
@@ -134,7 +138,7 @@ def run_compare(steps: int = 20, seeds=range(10), planners=DEFAULT_PLANNERS, set
         if progress is not None:
             progress(len(results), total)
 
-    interrupted = _sweep.run_cells(tasks, workers, on_done)
+    interrupted = run_cells(tasks, workers, on_done, scheduler)
     beam = [r["distance_x"] for (p, _), r in results.items() if p == "beam"]
     best, source = best_reference(problem, max(beam) if beam else None) or (None, None)
     rows = []
@@ -152,10 +156,6 @@ def run_compare(steps: int = 20, seeds=range(10), planners=DEFAULT_PLANNERS, set
     return out
 
 
-def _sd(v) -> float:
-    return float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
-
-
 def summarize(result: CompareResult) -> list[dict]:
     """Per planner: ``n``, distance ``mean``/``sd``/``min``/``max``, ``fraction_mean``/``sd``, ``seconds_mean``."""
     out = []
@@ -166,10 +166,10 @@ def summarize(result: CompareResult) -> list[dict]:
         d = np.array([r["distance_x"] for r in sel])
         t = np.array([r["search_seconds"] for r in sel])
         frac = None if result.best is None else d / result.best
-        out.append({"planner": p, "n": len(sel), "distance_mean": float(d.mean()), "distance_sd": _sd(d),
+        out.append({"planner": p, "n": len(sel), "distance_mean": float(d.mean()), "distance_sd": sample_sd(d),
                     "distance_min": float(d.min()), "distance_max": float(d.max()),
                     "fraction_mean": None if frac is None else float(frac.mean()),
-                    "fraction_sd": None if frac is None else _sd(frac),
+                    "fraction_sd": None if frac is None else sample_sd(frac),
                     "seconds_mean": float(t.mean())})
     return out
 
@@ -204,26 +204,36 @@ def summary_csv(result: CompareResult) -> str:
     return buf.getvalue()
 
 
+def time_label(seconds: float) -> str:
+    """A time in plain numbers of a fitting unit: ``120 ms``, ``1.5 s``, ``0.28 ms``, ``35 µs``."""
+    for scale, unit in ((1.0, "s"), (1e-3, "ms"), (1e-6, "µs")):
+        if seconds >= scale or unit == "µs":
+            v = seconds / scale
+            return f"{v:.0f} {unit}" if v >= 10 else f"{v:.1f} {unit}" if v >= 1 else f"{v:.2f} {unit}"
+    raise AssertionError("unreachable")
+
+
 def compare_figure(result: CompareResult, path: str | Path) -> Path:
     """``compare.png``: distance mean +- sd, fraction of the best beam result, search time (log)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     from walker.io import save_figure
+    from walker.render.canvas import length_label
 
     summ = result.summary
     names = [s["planner"] for s in summ]
     xs = np.arange(len(summ))
     colors = [COLORS.get(n, "#555555") for n in names]
-    fig = Figure(figsize=(11, 4.0), dpi=100)
+    fig = Figure(figsize=(11, 4.4), dpi=100)
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 3)
     ax = axes[0]
     bars = ax.bar(xs, [s["distance_mean"] for s in summ], yerr=[s["distance_sd"] for s in summ], color=colors,
                   capsize=4)
     ax.bar_label(bars, labels=[f"{s['distance_mean']:.3f}" for s in summ], fontsize=8, padding=2)
-    ax.set_ylabel("distance x(T) − x(0)")
-    ax.set_title("distance (mean ± sd)", fontsize=10)
+    ax.set_ylabel(length_label("distance x(T) − x(0)"))
+    ax.set_title("distance (mean ± sample sd)", fontsize=10)
     ax = axes[1]
     if result.best is not None:
         bars = ax.bar(xs, [s["fraction_mean"] for s in summ], yerr=[s["fraction_sd"] for s in summ], color=colors,
@@ -231,21 +241,20 @@ def compare_figure(result: CompareResult, path: str | Path) -> Path:
         ax.bar_label(bars, labels=[f"{s['fraction_mean']:.1%}" for s in summ], fontsize=8, padding=2)
         ax.set_ylim(0, 1.12)
         ax.axhline(1.0, color="#333333", lw=0.8, ls="--")
-        ax.set_title(f"fraction of best ({result.best:.4f})", fontsize=10)
+        ax.set_title(f"fraction of the best ({result.best:.4f})", fontsize=10)
     else:
         ax.text(0.5, 0.5, "no reference\n(beam not compared)", ha="center", va="center", transform=ax.transAxes)
-        ax.set_title("fraction of best", fontsize=10)
+        ax.set_title("fraction of the best", fontsize=10)
     ax.set_ylabel("distance / best")
     ax = axes[2]
     bars = ax.bar(xs, [max(s["seconds_mean"], 1e-6) for s in summ], color=colors)
-    ax.bar_label(bars, labels=[f"{s['seconds_mean'] * 1e3:.2g} ms" if s["seconds_mean"] < 1 else
-                               f"{s['seconds_mean']:.2g} s" for s in summ], fontsize=8, padding=2)
+    ax.bar_label(bars, labels=[time_label(s["seconds_mean"]) for s in summ], fontsize=8, padding=2)
     ax.set_yscale("log")
-    ax.set_ylabel("search time per run (s)")
+    ax.set_ylabel("search time per run (s, log scale)")
     ax.set_title("search time (mean)", fontsize=10)
     for ax in axes:
         ax.set_xticks(xs)
-        ax.set_xticklabels(names)
+        ax.set_xticklabels(names, rotation=30, ha="right", rotation_mode="anchor")
         ax.grid(True, axis="y", lw=0.4, color="#dddddd")
         ax.set_axisbelow(True)
     fig.suptitle(f"planners on {result.steps} steps, {len(result.seeds)} seeds", fontsize=11)

@@ -1,8 +1,11 @@
-"""The one place where planners meet the walker: a step function, the gait-rule mask, the leaf bound.
+"""The one place where planners meet the walker: stepping, the gait-rule mask, the committed gain.
 
-The numba planners (beam, MCTS, rollouts) are written against these three functions only, in the
-manner of mctx's ``recurrent_fn``: a planner for another domain swaps this module. Everything here
-works on the flat float64 state vectors of :mod:`walker.physics` and 0-based legs (-1 = none).
+The numba planners (beam, MCTS and its rollouts, the random gait) touch the walker only through
+the ``domain_*`` functions and ``LAG`` below, in the manner of mctx's ``recurrent_fn``; their own
+randomness (random legal picks, tie-breaking) comes from :mod:`gait_search.rng`. A planner for
+another domain swaps this module: its state vectors, its step, its action mask. :class:`Problem`
+binds a layout, physics, rules and horizon to the arrays the kernels take. Everything here works
+on the flat float64 state vectors of :mod:`walker.physics` and 0-based legs (``NO_LEG`` = none).
 """
 
 from __future__ import annotations
@@ -13,28 +16,49 @@ import numpy as np
 from numba import njit
 
 from walker import physics
+from walker.physics import NO_LEG  # noqa: F401  (re-exported: "no command" for the planners)
 from walker.gait import GaitRules
 from walker.geometry import Geometry, default_geometry
+from walker.layout import CX, LAG  # noqa: F401  (LAG re-exported: planners read the lag from here)
 from walker.params import PRM_P_SWITCH, WalkerParams
 from gait_search.rng import uniform
 
 
 @njit(cache=True, inline="always")
-def domain_step(s, leg, prm, rng):
-    """Advance ``s`` in place by commanding 0-based ``leg``; a failed toggle is drawn from ``rng``."""
-    u = 0.0 if prm[PRM_P_SWITCH] >= 1.0 else uniform(rng)
+def domain_execute(s, leg, u, prm):
+    """Advance ``s`` in place by commanding 0-based ``leg``, the toggle decided by the draw ``u``
+    (the world's: ``walker.model.toggle_draws``); returns the step's reward (the x-gain)."""
     return physics.step_inplace(s, leg, u, prm)
+
+
+@njit(cache=True, inline="always")
+def domain_step(s, leg, prm, rng):
+    """:func:`domain_execute` inside a search: a failed toggle is drawn from the planner's ``rng``."""
+    u = 0.0 if prm[PRM_P_SWITCH] >= 1.0 else uniform(rng)
+    return domain_execute(s, leg, u, prm)
+
+
+@njit(cache=True, inline="always")
+def domain_n_actions(s):
+    """How many commands there are (one per cirrus) for state vector ``s``."""
+    return physics.n_cirri_of(s.shape[0])
+
+
+@njit(cache=True, inline="always")
+def domain_progress(s):
+    """The objective's running value at ``s``: the centre's x (the plan's objective is its gain)."""
+    return s[CX]
 
 
 @njit(cache=True, inline="always")
 def domain_legal(s, previous_leg, min_attached, no_repeat, out):
     """Legal 0-based legs into ``out`` (N,) bool; returns how many are legal."""
-    return physics.legal_into(s, physics.n_cirri_of(s.shape[0]), previous_leg, min_attached, no_repeat, out)
+    return physics.legal_into(s, domain_n_actions(s), previous_leg, min_attached, no_repeat, out)
 
 
 @njit(cache=True, inline="always")
 def domain_committed(s, prm, horizon):
-    """x-gain of the next ``min(horizon, 2)`` steps that no command can change any more."""
+    """x-gain of the next ``min(horizon, LAG)`` steps, which no command can change any more."""
     return physics.committed_gain(s, prm, horizon)
 
 

@@ -32,10 +32,13 @@ RESULT_KEYS = ("legs", "distance_x", "x", "y", "theta", "planner", "settings", "
 
 def prepare_out_dir(out: str | Path | None, default_name: str, overwrite: bool = False,
                     marker: str = "result.json") -> Path:
-    """The folder a run writes into, created; never one that already holds a previous run.
+    """The folder a run will write into; never one that already holds a previous run.
 
-    With ``out=None`` the folder is ``outputs/<default_name>``, suffixed ``-2``, ``-3``, ... if
-    taken. An explicit ``out`` that already holds ``marker`` is refused unless ``overwrite``.
+    The folder is *not* created: the writers (:mod:`walker.io`) create it with the first file, so
+    a command that fails before it has anything to save leaves nothing behind. With ``out=None``
+    the folder is ``outputs/<default_name>``, suffixed ``-2``, ``-3``, ... if taken. An explicit
+    ``out`` that already holds ``marker`` is refused unless ``overwrite``; one that could not be
+    created (under a file, or a read-only folder) is refused now, not after the run.
     """
     if out is None:
         base = DEFAULT_OUTPUT_ROOT / default_name
@@ -50,11 +53,22 @@ def prepare_out_dir(out: str | Path | None, default_name: str, overwrite: bool =
         if (path / marker).exists() and not overwrite:
             raise WalkerInputError(f"--out {path}: already holds a previous run ({marker}); "
                                    "choose another folder or pass --overwrite")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise WalkerInputError(f"--out {path}: cannot create folder ({exc.strerror or exc})") from None
+    check_creatable(path, "--out")
     return path
+
+
+def check_creatable(path: Path, option: str) -> None:
+    """Refuse ``path`` now if a folder could not be created there later (a file on the way, or a
+    read-only parent)."""
+    import os
+
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise WalkerInputError(f"{option} {path}: cannot create folder ({existing} is a file)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise WalkerInputError(f"{option} {path}: cannot create folder ({existing} is not writable)")
 
 
 # -- sequence.txt (the study's format) -------------------------------------------------------------
@@ -145,8 +159,15 @@ def load_result(path: str | Path) -> dict:
     return data
 
 
+def result_path(path: str | Path) -> Path:
+    """``path`` itself, or the ``result.json`` inside it when it is a result folder."""
+    path = Path(path)
+    return path / "result.json" if path.is_dir() else path
+
+
 def replay_result(path: str | Path):
-    """Load a ``result.json`` and re-simulate it: ``(result, geometry, params, states)``.
+    """Load a ``result.json`` (or the folder holding it) and re-simulate it: ``(result, geometry,
+    params, states)``.
 
     ``states`` is the (T+1, S) array of :func:`walker.model.simulate_states`. The replayed centre
     must match the stored ``x`` to 1e-9 (relative for large values), else the file was made by
@@ -155,6 +176,7 @@ def replay_result(path: str | Path):
     from walker.model import simulate_states
     from walker.params import WalkerParams
 
+    path = result_path(path)
     result = load_result(path)
     geometry = result_geometry(result, str(path))
     try:
@@ -174,11 +196,23 @@ def replay_result(path: str | Path):
     tol = 1e-9 * np.maximum(1.0, np.abs(stored))
     if not np.all(err <= tol):
         t = int(np.argmax(err - tol))
-        raise WalkerInputError(f"{path}: replaying the legs does not reproduce the stored x (step {t}: "
-                               f"{replayed[t]!r} vs {stored[t]!r}); the file was made by another model")
+        raise WalkerInputError(f"{path}: replaying the legs does not reproduce the stored x (at step {t} "
+                               f"x is {float(replayed[t])!r}, the file says {float(stored[t])!r}); the file was made "
+                               "by another model")
     if not np.isfinite(replayed).all():
         raise WalkerInputError(f"{path}: the replayed trajectory is not finite")
     return result, geometry, params, states
+
+
+def replayed_trajectory(result: dict, states: np.ndarray):
+    """The :class:`walker.model.Trajectory` of a replayed result (``states`` from :func:`replay_result`)."""
+    from walker import layout
+    from walker.model import Trajectory
+
+    n = layout.n_cirri_of(states.shape[1])
+    modes = layout.block(states, layout.MODE, n).astype(np.uint8)
+    return Trajectory(np.asarray(result["legs"], dtype=np.int64), states[:, layout.CX].copy(),
+                      states[:, layout.CY].copy(), states[:, layout.THETA].copy(), modes)
 
 
 def result_geometry(result: dict, source: str = "result.json") -> Geometry:
@@ -222,43 +256,70 @@ def plan_record(plan: Plan, beam_best: float | None = None) -> dict:
     }
 
 
+class WriteInterrupted(KeyboardInterrupt):
+    """Ctrl-C while a result folder was written: ``kept`` the files complete, ``missing`` the rest
+    (never a half-written file: every file is written atomically)."""
+
+    def __init__(self, folder: Path, kept: list[str], missing: list[str]):
+        super().__init__(f"interrupted while writing {folder}")
+        self.folder, self.kept, self.missing = folder, kept, missing
+
+
 def write_plan(plan: Plan, out_dir: str | Path, *, animation: bool = True, fps: int = 10,
                beam_best: float | None = None, progress=None) -> dict[str, Path]:
     """Write the whole result folder of ``plan``; returns the paths written, by kind.
 
-    ``progress(i, total)`` is called while the animation renders.
+    ``progress(i, total)`` is called while the animation renders. On Ctrl-C the files already
+    written stay, ``result.json`` is rewritten to say so (``interrupted: true`` and
+    ``missing_files``), and :class:`WriteInterrupted` is raised.
     """
     out = Path(out_dir)
     traj = plan.trajectory
     record = plan_record(plan, beam_best)
-    paths = {
-        "result": io.write_json(out / "result.json", record),
-        "sequence": io.write_text(out / "sequence.txt",
-                                  format_sequence(plan.planner, plan.legs, traj.modes, traj.x, traj.y)),
-        "coordinates": io.write_text(out / "coordinates.csv",
-                                     format_coordinates_csv(plan.legs, traj.x, traj.y, traj.theta,
-                                                               record["gait_states"])),
-    }
-    paths["analysis"] = io.write_json(out / "analysis.json", analyze_plan(plan))
-    paths.update(draw_plan(plan, out, animation=animation, fps=fps, progress=progress))
+    planned = ["result.json", "sequence.txt", "coordinates.csv", "analysis.json", "trajectory.png",
+               "gait_diagram.png"] + (["animation.gif"] if animation else [])
+    paths: dict[str, Path] = {}
+    try:
+        paths["result"] = io.write_json(out / "result.json", record)
+        paths["sequence"] = io.write_text(out / "sequence.txt",
+                                          format_sequence(plan.planner, plan.legs, traj.modes, traj.x, traj.y))
+        paths["coordinates"] = io.write_text(out / "coordinates.csv",
+                                             format_coordinates_csv(plan.legs, traj.x, traj.y, traj.theta,
+                                                                    record["gait_states"]))
+        paths["analysis"] = io.write_json(out / "analysis.json", analyze_plan(plan))
+        draw_plan(plan, out, animation=animation, fps=fps, progress=progress, written=paths)
+    except KeyboardInterrupt:
+        done = {path.name for path in paths.values()}
+        kept = [name for name in planned if name in done]
+        missing = [name for name in planned if name not in kept]
+        if "result.json" in kept:
+            record.update(interrupted=True, missing_files=missing)
+            io.write_json(out / "result.json", record)
+        raise WriteInterrupted(out, kept, missing) from None
     return paths
 
 
-def draw_plan(plan: Plan, out: Path, *, animation: bool = True, fps: int = 10, progress=None) -> dict[str, Path]:
-    """The pictures of a plan: trajectory, gait diagram and (optionally) the animation."""
+def draw_plan(plan: Plan, out: Path, *, animation: bool = True, fps: int = 10, progress=None,
+              written: dict | None = None) -> dict[str, Path]:
+    """The pictures of a plan: trajectory, gait diagram and (optionally) the animation, added to
+    ``written`` (and returned) one by one, so an interrupted caller knows which exist."""
     from walker import render
     from walker.model import simulate_states
 
     problem = plan.problem
+    paths = {} if written is None else written
     states = simulate_states(plan.legs, problem.geometry, problem.params, seed=plan.seed)
-    title = f"{plan.planner}: {len(plan.legs)} steps, distance {plan.distance_x:.4f}"
-    paths = {
-        "trajectory": render.save_trajectory_png(states, problem.geometry, out / "trajectory.png",
-                                                 legs=plan.legs, title=title),
-        "gait_diagram": render.save_gait_diagram(plan.trajectory.modes, out / "gait_diagram.png", legs=plan.legs,
-                                                 names=problem.geometry.names, title=title),
-    }
+    title = result_title(plan.planner, len(plan.legs), plan.distance_x)
+    paths["trajectory"] = render.save_trajectory_png(states, problem.geometry, out / "trajectory.png",
+                                                     legs=plan.legs, title=title)
+    paths["gait_diagram"] = render.save_gait_diagram(plan.trajectory.modes, out / "gait_diagram.png",
+                                                     legs=plan.legs, geometry=problem.geometry, title=title)
     if animation:
         paths["animation"] = render.save_animation(states, problem.geometry, out / "animation.gif", legs=plan.legs,
                                                    fps=fps, title=title, progress=progress)
     return paths
+
+
+def result_title(planner: str, steps: int, distance_x: float) -> str:
+    """The title of a result's pictures (the planner's own and ``walker render``'s): one place."""
+    return f"{planner}: {steps} steps, distance {distance_x:.4f}"

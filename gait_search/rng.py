@@ -2,7 +2,8 @@
 
 Every planner draws its randomness from one of these, seeded from ``--seed``; it has no global
 state, so two planners in one process never disturb each other and a seed always gives the same
-plan.
+plan. The two random choices every planner makes are here too: a uniform pick among flagged
+entries (:func:`random_true`) and the tie-breaking running argmax (:func:`offer_max`).
 """
 
 from __future__ import annotations
@@ -40,3 +41,33 @@ def uniform(rng):
 def randint(rng, n):
     """An int in [0, n) (n > 0)."""
     return int(uniform(rng) * n)
+
+
+@njit(cache=True, inline="always")
+def random_true(mask, count, rng):
+    """A uniformly random index among the True entries of ``mask`` (``count`` of them, > 0).
+
+    The one random pick of the planners: a random legal command, an untried child to expand.
+    """
+    pick = randint(rng, count)
+    for k in range(mask.shape[0]):
+        if mask[k]:
+            if pick == 0:
+                return k
+            pick -= 1
+    return -1
+
+
+@njit(cache=True, inline="always")
+def offer_max(score, item, best, chosen, ties, rng):
+    """One step of a running argmax that breaks ties uniformly at random (reservoir sampling).
+
+    Returns the new ``(best, chosen, ties)``; start from ``(-inf, -1, 0)``.
+    """
+    if score > best:
+        return score, item, 1
+    if score == best:
+        ties += 1
+        if randint(rng, ties) == 0:
+            return best, item, ties
+    return best, chosen, ties

@@ -8,10 +8,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import walker
-from walker import physics
+from walker import layout, physics
 from walker.errors import WalkerInputError
 from walker.gait import GaitRules, decode, encode, leg_bit, n_attached, toggle
 from walker.geometry import parse_geometry
+from walker.layout import MAX_CIRRI, MIN_CIRRI, MODE
 
 from conftest import geometry_text
 
@@ -47,12 +48,12 @@ def test_state_vector_bitmask_matches_codec():
     w.step(14)
     assert w.gait_state == encode(w.modes) == (1 << 10) | 1
     s = physics.initial_state(np.arange(28, dtype=float).reshape(14, 2) ** 1.5)
-    s[physics.offsets(14)["MODE"]:] = SPEC_MODES
+    layout.block(s, MODE, 14)[:] = SPEC_MODES
     assert physics.gait_state_of(s) == 6411
 
 
 @FAST
-@given(st.integers(3, 63).flatmap(lambda n: st.lists(st.integers(0, 1), min_size=n, max_size=n)))
+@given(st.integers(MIN_CIRRI, MAX_CIRRI).flatmap(lambda n: st.lists(st.integers(0, 1), min_size=n, max_size=n)))
 def test_codec_round_trip_modes(modes):
     n = len(modes)
     g = encode(modes)
@@ -60,12 +61,12 @@ def test_codec_round_trip_modes(modes):
     assert decode(g, n) == modes
     assert n_attached(g, n) == modes.count(0)
     s = physics.initial_state(np.stack([np.arange(n, dtype=float), np.arange(n, dtype=float) ** 2], 1))
-    s[physics.offsets(n)["MODE"]:] = modes
+    layout.block(s, MODE, n)[:] = modes
     assert physics.gait_state_of(s) == g
 
 
 @FAST
-@given(st.integers(3, 63).flatmap(lambda n: st.tuples(st.just(n), st.integers(0, (1 << n) - 1),
+@given(st.integers(MIN_CIRRI, MAX_CIRRI).flatmap(lambda n: st.tuples(st.just(n), st.integers(0, (1 << n) - 1),
                                                        st.integers(1, n))))
 def test_codec_round_trip_states_and_toggle(args):
     n, g, leg = args
@@ -94,7 +95,7 @@ def _reference_mask(modes, previous_leg, min_attached, no_repeat):
 
 @st.composite
 def rule_cases(draw):
-    n = draw(st.integers(3, 63))
+    n = draw(st.integers(MIN_CIRRI, MAX_CIRRI))
     modes = draw(st.lists(st.integers(0, 1), min_size=n, max_size=n))
     previous = draw(st.one_of(st.none(), st.just(0), st.integers(1, n)))
     min_attached = draw(st.integers(0, n + 1))
@@ -105,15 +106,22 @@ def rule_cases(draw):
 @settings(max_examples=150, derandomize=True, deadline=None)
 @given(rule_cases())
 def test_legal_mask_gait_vs_physics(case):
+    """Every view of the one rule kernel (bitmask, GaitRules from Python, state vectors) agrees with
+    the brute-force reference above."""
     n, modes, previous, min_attached, no_repeat = case
+    reference = _reference_mask(modes, previous, min_attached, no_repeat)
     rules = GaitRules(min_attached, no_repeat)
     g = encode(modes)
     mask = rules.legal_mask(g, previous, n)
-    assert mask == _reference_mask(modes, previous, min_attached, no_repeat)
+    assert mask == reference
     assert all(rules.is_legal(g, previous, k, n) == mask[k - 1] for k in range(1, n + 1))
 
+    bits = np.zeros(n, dtype=np.bool_)
+    assert physics.legal_actions_into(g, n, (previous or 0) - 1, min_attached, no_repeat, bits) == sum(reference)
+    assert tuple(bool(v) for v in bits) == reference
+
     s = physics.initial_state(np.stack([np.arange(n, dtype=float), np.sqrt(np.arange(n, dtype=float))], 1))
-    s[physics.offsets(n)["MODE"]:] = modes
+    layout.block(s, MODE, n)[:] = modes
     out = np.zeros(n, dtype=np.bool_)
     count = physics.legal_into(s, n, (previous or 0) - 1, min_attached, no_repeat, out)
     assert tuple(bool(v) for v in out) == mask
@@ -148,7 +156,7 @@ def test_rules_switch_off():
     assert GaitRules.none() == GaitRules(0, False)
     # an impossible requirement forbids everything
     assert GaitRules(15, False).legal_mask(0, None, n) == (False,) * 14
-    assert GaitRules().to_dict() == {"min_attached": 3, "no_repeat": True}
+    assert GaitRules().to_dict() == {"min_attached": 3, "no_repeat": True, "max_legs": 1}
 
 
 @pytest.mark.parametrize("bad", [-1, 1.5, "3"])

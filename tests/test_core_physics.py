@@ -10,10 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import walker
-from walker import physics
+from walker import layout, physics
 from walker.errors import WalkerInputError
 from walker.geometry import default_geometry, parse_geometry
-from walker.params import WalkerParams
+from walker.layout import BASE_X, BASE_Y, CX, CY, FORCE_X, FORCE_Y, LAG, MODE, THETA, TIP_X, TIP_Y
+from walker.params import PRM_ETA_ROT, WalkerParams
 
 from conftest import angle_diff, geometry_text
 
@@ -39,11 +40,9 @@ def model_params(draw):
 
 
 def _blocks(row, n):
-    o = physics.offsets(n)
-    b = np.stack([row[o["BX"]:o["BX"] + n], row[o["BY"]:o["BY"] + n]], 1)
-    p = np.stack([row[o["PX"]:o["PX"] + n], row[o["PY"]:o["PY"] + n]], 1)
-    f = np.stack([row[o["FX"]:o["FX"] + n], row[o["FY"]:o["FY"] + n]], 1)
-    return b, p, f, row[o["MODE"]:o["MODE"] + n]
+    def xy(x, y):
+        return np.stack([layout.block(row, x, n), layout.block(row, y, n)], 1)
+    return xy(BASE_X, BASE_Y), xy(TIP_X, TIP_Y), xy(FORCE_X, FORCE_Y), layout.block(row, MODE, n)
 
 
 def _pairwise(b):
@@ -53,12 +52,16 @@ def _pairwise(b):
 def test_state_layout():
     g = default_geometry()
     s = physics.initial_state(g.bases)
-    assert s.shape == (3 + 7 * N,) and s.dtype == np.float64
-    assert physics.offsets(N) == {"BX": 3, "BY": 17, "PX": 31, "PY": 45, "FX": 59, "FY": 73, "MODE": 87}
+    # the contract, in numbers, for Larson's 14 cirri: 3 header values, then 7 blocks of 14
+    assert s.shape == (layout.state_size(N),) == (101,) and s.dtype == np.float64
+    assert physics.offsets(N) == {"BASE_X": 3, "BASE_Y": 17, "TIP_X": 31, "TIP_Y": 45, "FORCE_X": 59, "FORCE_Y": 73,
+                                  "MODE": 87}
+    assert (physics.CX, physics.CY, physics.THETA, physics.HEADER) == (0, 1, 2, 3)
+    assert physics.n_cirri_of(101) == layout.n_cirri_of(101) == N
     b, p, f, m = _blocks(s, N)
     assert np.array_equal(b, g.bases) and np.array_equal(p, g.bases)
     assert not f.any() and not m.any()
-    assert s[physics.CX] == g.centroid[0] and s[physics.CY] == g.centroid[1] and s[physics.THETA] == 0.0
+    assert s[CX] == g.centroid[0] and s[CY] == g.centroid[1] and s[THETA] == 0.0
     assert np.array_equal(walker.Walker().snapshot(), s)
 
 
@@ -68,7 +71,7 @@ def test_state_layout():
 @given(gaits, model_params())
 def test_base_distances_preserved(legs, params):
     rows = walker.simulate_states(legs, params=params)
-    assert rows.shape == (len(legs) + 1, 3 + 7 * N)
+    assert rows.shape == (len(legs) + 1, layout.state_size(N))
     d0 = _pairwise(default_geometry().bases)
     worst = 0.0
     for row in rows:
@@ -217,13 +220,13 @@ def test_kernel_matches_plain_spec(legs, params, p_switch, seed):
     g = parse_geometry(geometry_text([f"r{k}" for k in range(9)], ring))
     us = np.random.default_rng(seed).random(len(legs))
     s = physics.initial_state(g.bases)
-    xyt = np.empty((len(legs) + 1, 3))
+    xyt = np.empty((len(legs) + 1, layout.HEADER))
     modes = np.empty((len(legs) + 1, 9), dtype=np.uint8)
     physics.rollout_inplace(s, np.array(legs, dtype=np.int64) - 1, us, params.kernel_vector(g.span), xyt, modes)
     ref = _spec_run(g.bases, legs, us, params)
-    np.testing.assert_allclose(xyt[:, 0], [h[0] for h in ref], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(xyt[:, 1], [h[1] for h in ref], rtol=0, atol=1e-9)
-    assert angle_diff(xyt[:, 2], [h[2] for h in ref]).max() < 1e-9
+    np.testing.assert_allclose(xyt[:, CX], [h[0] for h in ref], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(xyt[:, CY], [h[1] for h in ref], rtol=0, atol=1e-9)
+    assert angle_diff(xyt[:, THETA], [h[2] for h in ref]).max() < 1e-9
     assert np.array_equal(modes, np.array([h[3] for h in ref]))
 
 
@@ -235,19 +238,19 @@ def test_simulate_walker_and_states_agree(legs, rule):
     params = WalkerParams(detachment=rule)
     traj = walker.simulate(legs, params=params)
     rows = walker.simulate_states(legs, params=params)
-    mode_at = physics.offsets(N)["MODE"]
-    assert np.array_equal(rows[:, physics.CX], traj.x) and np.array_equal(rows[:, physics.CY], traj.y)
-    assert np.array_equal(rows[:, physics.THETA], traj.theta)
-    assert np.array_equal(rows[:, mode_at:].astype(np.uint8), traj.modes)
+    assert np.array_equal(rows[:, CX], traj.x) and np.array_equal(rows[:, CY], traj.y)
+    assert np.array_equal(rows[:, THETA], traj.theta)
+    assert np.array_equal(layout.block(rows, MODE, N).astype(np.uint8), traj.modes)
     w = walker.Walker(params=params)
     for t, leg in enumerate(legs):
         r = w.step(leg)
         assert w.state.tobytes() == rows[t + 1].tobytes()
-        assert r == rows[t + 1, physics.CX] - rows[t, physics.CX]
+        assert r == rows[t + 1, CX] - rows[t, CX]
     assert traj.distance_x == traj.x[-1] - traj.x[0]
 
 
 def test_command_moves_the_cell_two_steps_later():
+    assert LAG == 2
     for leg in (1, 7, 14):
         traj = walker.simulate([leg, 0, 0, 0])
         assert traj.x[0] == traj.x[1] == traj.x[2] and traj.y[0] == traj.y[1] == traj.y[2]
@@ -269,7 +272,7 @@ def test_committed_gain_is_fixed_whatever_is_commanded(legs, a, b, horizon):
     gain = w.committed_gain(horizon)
     assert np.array_equal(w.state, snap)  # a pure look-ahead
     r = 0.0
-    for leg in (a, b)[:min(horizon, 2)]:
+    for leg in (a, b)[:min(horizon, LAG)]:
         r += w.step(leg)
     assert gain == pytest.approx(r, abs=1e-12)
 
@@ -324,4 +327,30 @@ def test_params_defaults_and_kernel_vector():
         20.0, 2.0, 1.0, 0.5, "commanded", 1.0)
     span = default_geometry().span
     v = p.kernel_vector(span)
-    assert v[1] == 0.5 * 20.0 * span**2
+    assert v[PRM_ETA_ROT] == 0.5 * 20.0 * span**2
+
+
+def test_one_toggle_draw_path_for_walker_simulate_and_env():
+    """Walker.step, simulate and the environment take their toggle uniforms from walker.model's one helper."""
+    from walker.env import EuplotesEnv
+    from walker.model import toggle_draws, toggle_uniforms
+
+    half = WalkerParams(p_switch=0.5)
+    legs = [12, 3, 2, 14, 0, 5, 6, 7, 1, 9] * 4
+    us = toggle_draws(half, len(legs), 7)
+    assert np.array_equal(us, np.random.default_rng(7).random(len(legs)))
+    assert not toggle_draws(WalkerParams(), 5, 7).any()
+    rng = np.random.default_rng(1)
+    assert toggle_uniforms(rng, 1.0) == 0.0 and rng.random() == np.random.default_rng(1).random()  # nothing drawn
+    w = walker.Walker(params=half, seed=7)
+    for leg in legs:
+        w.step(leg)
+    assert w.state.tobytes() == walker.simulate_states(legs, params=half, seed=7)[-1].tobytes()
+    env = EuplotesEnv(params=half, rules=walker.GaitRules.none(), noop=True, max_episode_steps=None)
+    env.reset(seed=7)
+    expected = toggle_uniforms(np.random.default_rng(7), 0.5, len(legs))
+    s = env.state.copy()
+    for leg, u in zip(legs, expected):
+        env.step(leg - 1 if leg else N)
+        physics.step_inplace(s, leg - 1, u, half.kernel_vector(default_geometry().span))
+    assert env.state.tobytes() == s.tobytes()

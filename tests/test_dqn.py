@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -11,14 +12,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import torch  # noqa: E402,F401  (the test command installs torch; never skip the DQN tests)
 
 from gait_search.baselines import random_plan  # noqa: E402
 from gait_search.domain import Problem  # noqa: E402
-from gait_search.dqn import (DQNConfig, DQNTrainer, load_model, masked_greedy, td_targets)  # noqa: E402
+from gait_search.dqn import (DQNConfig, load_checkpoint, load_model, masked_greedy, save_model,  # noqa: E402
+                             start_training, td_targets, train_dqn)
 from walker.errors import WalkerInputError  # noqa: E402
 from walker.gait import GaitRules, encode  # noqa: E402
+from walker.layout import OBS_MODES, OBS_PREVIOUS, obs_slice  # noqa: E402
 import walker  # noqa: E402
 
 from conftest import assert_one_line_error  # noqa: E402
@@ -40,15 +44,36 @@ def _same_weights(a, b) -> bool:
 def test_config_defaults_are_the_study_network_and_validate():
     cfg = DQNConfig()
     assert cfg.hidden == (128, 128) and cfg.episodes == 500 and cfg.double and cfg.masked
-    assert cfg.epsilon(0) == 1.0 and cfg.epsilon(499) == pytest.approx(0.05)
-    eps = [cfg.epsilon(e) for e in range(500)]
-    assert np.allclose(np.diff(eps), eps[1] - eps[0])  # linear
-    assert replace(cfg, epsilon_decay_episodes=100).epsilon(200) == pytest.approx(0.05)
+    assert cfg.epsilon(0) == 1.0 and cfg.epsilon(299) == pytest.approx(0.02) == cfg.epsilon(499)
+    eps = [cfg.epsilon(e) for e in range(300)]
+    assert np.allclose(np.diff(eps), eps[1] - eps[0])  # linear, then flat
+    assert replace(cfg, epsilon_decay_episodes=None).epsilon(400) > 0.02
     for bad in ({"episodes": 0}, {"gamma": 1.5}, {"hidden": ()}, {"batch_size": 0}, {"learning_rate": 0},
                 {"random_start": 2.0}):
         with pytest.raises(WalkerInputError):
             DQNConfig(**bad)
     assert DQNConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_config_errors_name_the_command_line_option():
+    for bad, message in (({"learning_rate": 0}, "--lr must be > 0, not 0"),
+                         ({"max_steps": 0}, "--max-steps must be >= 1, not 0"),
+                         ({"gamma": 2.0}, "--gamma must lie in [0, 1], not 2.0"),
+                         ({"hidden": (128, 0)}, "--hidden must list one or more positive layer sizes, not '128,0'")):
+        with pytest.raises(WalkerInputError) as info:
+            DQNConfig(**bad)
+        assert str(info.value) == message
+
+
+def test_learning_rate_decays_linearly_when_an_end_is_given():
+    cfg = DQNConfig(episodes=11, learning_rate=1e-3, learning_rate_end=1e-4)
+    assert [cfg.learning_rate_at(e) for e in (0, 5, 10, 20)] == pytest.approx([1e-3, 5.5e-4, 1e-4, 1e-4])
+    assert DQNConfig(learning_rate=2e-3, learning_rate_end=None).learning_rate_at(400) == 2e-3
+    for bad, message in (({"learning_rate_end": 0.0}, "--lr-end must be > 0, not 0.0"),
+                         ({"tau": 0.0}, "--tau must be > 0, not 0.0"), ({"n_step": 0}, "--n-step must be >= 1, not 0")):
+        with pytest.raises(WalkerInputError) as info:
+            DQNConfig(**bad)
+        assert str(info.value) == message
 
 
 def test_td_targets_mask_both_selection_and_value():
@@ -76,28 +101,77 @@ def test_masked_selection_never_picks_a_forbidden_action():
 
 
 def test_exploration_and_training_obey_the_mask():
-    trainer = DQNTrainer(Problem.make(30), replace(TINY, episodes=4), seed=1)
-    trainer.train()
-    buf = trainer.buffer
+    state = start_training(Problem.make(30), replace(TINY, episodes=4), seed=1)
+    train_dqn(state)
+    buf = state.buffer
     n = len(buf)
     assert n == 4 * 40
     # replay the stored transitions: every action was legal in the state it was taken in
     obs, act = buf.obs[:n], buf.action[:n]
-    modes = obs[:, :14].astype(int)
-    prev = obs[:, 44:58].argmax(1)
-    had_prev = obs[:, 44:58].any(1)
+    n_cirri = state.problem.n_cirri
+    modes = obs[:, obs_slice(OBS_MODES, n_cirri)].astype(int)
+    prev = obs[:, obs_slice(OBS_PREVIOUS, n_cirri)].argmax(1)
+    had_prev = obs[:, obs_slice(OBS_PREVIOUS, n_cirri)].any(1)
     for m, a, p, hp in zip(modes, act, prev, had_prev):
-        assert GaitRules().is_legal(encode(m), int(p) + 1 if hp else None, int(a) + 1, 14)
+        assert GaitRules().is_legal(encode(m), int(p) + 1 if hp else None, int(a) + 1, n_cirri)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 4), st.lists(st.lists(st.integers(1, 9), min_size=4, max_size=4), min_size=1, max_size=6),
+       st.integers(0, 40), st.integers(1, 5), st.floats(0.1, 1.0), st.integers(0, 2**32 - 1))
+def test_n_step_returns_follow_each_episode_and_stop_at_its_end(n_walkers, round_lengths, extra_capacity, n, gamma,
+                                                                 seed):
+    """Walkers stored as the training loop stores them (the ring wrapping round); every stored
+    transition's n-step return equals the discounted sum over its own episode, brute-forced."""
+    from gait_search.dqn.buffer import ReplayBuffer
+
+    rng = np.random.default_rng(seed)
+    buf = ReplayBuffer(2 * n_walkers + extra_capacity, 2, 3)
+    episodes = []  # per episode: its rewards and whether it ended terminal
+    for lengths in round_lengths:
+        lengths = lengths[:n_walkers]
+        uids = list(range(len(episodes), len(episodes) + n_walkers))
+        episodes += [(rng.normal(size=length), bool(rng.random() < 0.5)) for length in lengths]
+        last = np.full(n_walkers, -1)
+        for t in range(max(lengths)):
+            rows = np.array([b for b in range(n_walkers) if t < lengths[b]])
+            rew = np.array([episodes[uids[b]][0][t] for b in rows], np.float32)
+            end = np.array([t == lengths[b] - 1 for b in rows])
+            term = np.array([e and episodes[uids[b]][1] for b, e in zip(rows, end)], np.float32)
+            obs = np.array([[uids[b], t] for b in rows], np.float32)
+            last[rows] = buf.add_batch(obs, np.zeros(len(rows), np.int64), rew, term, obs + [0, 1],
+                                       np.ones((len(rows), 3), bool), last[rows])
+    slots = np.arange(len(buf))
+    obs, _, ret, term, nxt, _, discount = buf.n_step_batch(slots, n, gamma)
+    for i in slots:
+        (rewards, terminal), t = episodes[int(obs[i, 0])], int(obs[i, 1])
+        m = min(n, len(rewards) - t)
+        assert ret[i] == pytest.approx(sum(gamma ** k * rewards[t + k] for k in range(m)), rel=1e-5, abs=1e-5)
+        assert discount[i] == pytest.approx(gamma ** m, rel=1e-5)
+        assert nxt[i].tolist() == [obs[i, 0], t + m]
+        assert term[i] == float(terminal and t + m == len(rewards))
+
+
+def test_polyak_target_moves_tau_of_the_way_to_the_online_network():
+    from gait_search.dqn.train import _gradient_step
+
+    state = start_training(Problem.make(30), replace(TINY, episodes=1, tau=0.25, target_update=1), seed=0)
+    train_dqn(state)  # fills the buffer (and has taken some steps)
+    before = _weights(state.target)
+    _gradient_step(state)
+    for old, online, new in zip(before, _weights(state.online), _weights(state.target)):
+        assert np.allclose(new, old + 0.25 * (online - old), atol=1e-6)
+    assert not np.allclose(_weights(state.target)[0], _weights(state.online)[0])
 
 
 # -- reproducibility ------------------------------------------------------------------------------------------
 
 def test_same_seed_same_first_1000_transitions_and_same_weights():
     cfg = replace(TINY, episodes=28, eval_every=14)
-    a, b, c = (DQNTrainer(Problem.make(30), cfg, seed=s) for s in (7, 7, 8))
+    a, b, c = (start_training(Problem.make(30), cfg, seed=s) for s in (7, 7, 8))
     for t in (a, b, c):
-        t.train()
-    assert a.total_steps >= 1000
+        train_dqn(t)
+    assert a.schedule.total_steps >= 1000
     for field in ("obs", "action", "reward", "next_obs", "next_mask"):
         assert np.array_equal(getattr(a.buffer, field)[:1000], getattr(b.buffer, field)[:1000])
     assert not np.array_equal(a.buffer.obs[:1000], c.buffer.obs[:1000])
@@ -107,7 +181,7 @@ def test_same_seed_same_first_1000_transitions_and_same_weights():
 
 
 def _interrupt_at(step_index):
-    def on_step(trainer):
+    def on_step(state):
         on_step.calls += 1
         if on_step.calls == step_index:
             signal.raise_signal(signal.SIGINT)  # the real Ctrl-C path: a flag polled at step boundaries
@@ -118,32 +192,32 @@ def _interrupt_at(step_index):
 @pytest.mark.parametrize("stop_step", [57, 80])  # mid-round, and right at the end of a round (2 x 40 steps)
 def test_checkpoint_round_trip_resumes_to_identical_weights(tmp_path, stop_step):
     problem = Problem.make(30)
-    straight = DQNTrainer(problem, TINY, seed=3)
-    straight.train(tmp_path / "straight")
-    part = DQNTrainer(problem, TINY, seed=3)
-    res = part.train(tmp_path / "resumed", on_step=_interrupt_at(stop_step))
+    straight = start_training(problem, TINY, seed=3)
+    train_dqn(straight, tmp_path / "straight")
+    part = start_training(problem, TINY, seed=3)
+    res = train_dqn(part, tmp_path / "resumed", on_step=_interrupt_at(stop_step))
     assert res.interrupted and res.episodes_done < TINY.episodes
     assert (tmp_path / "resumed" / "checkpoint.pt").is_file() and (tmp_path / "resumed" / "model.pt").is_file()
-    resumed = DQNTrainer.load_checkpoint(tmp_path / "resumed" / "checkpoint.pt")
-    assert resumed.episode == res.episodes_done
+    resumed = load_checkpoint(tmp_path / "resumed" / "checkpoint.pt")
+    assert resumed.schedule.episode == res.episodes_done
     assert _same_weights(resumed.online, part.online)
-    res2 = resumed.train(tmp_path / "resumed")
+    res2 = train_dqn(resumed, tmp_path / "resumed")
     assert not res2.interrupted and res2.episodes_done == TINY.episodes
     assert _same_weights(resumed.online, straight.online) and _same_weights(resumed.target, straight.target)
     sa, sb = straight.optimizer.state_dict()["state"], resumed.optimizer.state_dict()["state"]
     assert all(torch.equal(sa[k]["exp_avg"], sb[k]["exp_avg"]) for k in sa)
-    assert resumed.history == straight.history and resumed.updates == straight.updates
+    assert resumed.history == straight.history and resumed.schedule.updates == straight.schedule.updates
     assert (tmp_path / "straight" / "training.csv").read_text() == (tmp_path / "resumed" / "training.csv").read_text()
-    assert resumed.visits() == straight.visits()
+    assert resumed.visits.as_dict() == straight.visits.as_dict()
 
 
 def test_load_checkpoint_rejects_garbage(tmp_path):
     bad = tmp_path / "checkpoint.pt"
     bad.write_bytes(b"not a checkpoint at all")
     with pytest.raises(WalkerInputError):
-        DQNTrainer.load_checkpoint(bad)
+        load_checkpoint(bad)
     with pytest.raises(WalkerInputError):
-        DQNTrainer.load_checkpoint(tmp_path / "missing.pt")
+        load_checkpoint(tmp_path / "missing.pt")
 
 
 # -- learning -------------------------------------------------------------------------------------------------
@@ -151,10 +225,10 @@ def test_load_checkpoint_rejects_garbage(tmp_path):
 def test_short_training_walks_farther_than_random(tmp_path):
     random_mean = float(np.mean([random_plan(Problem.make(100), seed=s).distance_x for s in range(20)]))
     assert 3.0 < random_mean < 6.0  # about 4.35
-    trainer = DQNTrainer(Problem.make(100), DQNConfig(episodes=32, eval_every=8), seed=0)
-    result = trainer.train()
+    state = start_training(Problem.make(100), DQNConfig(episodes=32, eval_every=8), seed=0)
+    result = train_dqn(state)
     assert result.best_eval_distance > 2 * random_mean
-    model = load_model(trainer.save_model(tmp_path / "model.pt"))
+    model = load_model(save_model(state, tmp_path / "model.pt"))
     # the entry point of `walker compare --dqn`: same rollout; a model is tied to its problem
     from gait_search.dqn import play
     assert play(tmp_path / "model.pt", Problem.make(100), 0).distance_x == pytest.approx(result.best_eval_distance,
@@ -171,30 +245,64 @@ def test_short_training_walks_farther_than_random(tmp_path):
         prev = leg
 
 
-def test_tensorboard_scalars_when_available(tmp_path, monkeypatch):
-    import gait_search.dqn as dqn
+TENSORBOARD_TAGS = ("charts/episodic_return", "charts/SPS", "losses/td_loss", "losses/q_values", "eval/distance")
 
-    logged = []
 
-    class Writer:
-        def add_scalar(self, tag, value, step):
-            logged.append((tag, step))
+def test_tensorboard_flag_writes_cleanrl_tags_read_back_by_tensorboard(cli, tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-        def close(self):
-            logged.append(("closed", None))
+    out, board = tmp_path / "run", tmp_path / "board"
+    assert cli("train-dqn", *SMALL, "--out", out, "--no-animation", "--tensorboard", board)[0] == 0
+    assert not any(p.name.startswith("events.out.tfevents") for p in out.rglob("*"))  # only under DIR
+    events = EventAccumulator(str(board)).Reload()
+    assert set(TENSORBOARD_TAGS) <= set(events.Tags()["scalars"])
+    total_steps = 8 * 40  # 8 episodes of 40 steps (no dead end in 40 steps from these starts)
+    for tag in TENSORBOARD_TAGS:
+        steps = [e.step for e in events.Scalars(tag)]
+        assert steps and steps == sorted(steps) and 0 < steps[-1] <= total_steps, tag
+    assert len(returns := events.Scalars("charts/episodic_return")) == 8  # one per episode
+    rows = [line.split(",") for line in (out / "training.csv").read_text().splitlines()[1:]]
+    assert sorted(e.value for e in returns) == pytest.approx(sorted(float(r[1]) for r in rows), abs=1e-5)
+    evals = events.Scalars("eval/distance")
+    assert [e.value for e in evals] == pytest.approx([float(r[-1]) for r in rows if r[-1]], abs=1e-5)
+    assert [e.step for e in evals] == [160, 320] and all(e.value > 0 for e in events.Scalars("charts/SPS"))
 
-    monkeypatch.setattr(dqn, "_tensorboard", lambda out: Writer())
-    DQNTrainer(Problem.make(30), replace(TINY, episodes=8), seed=0).train(tmp_path)
-    tags = {tag for tag, _ in logged}
-    assert {"train/return", "train/loss", "train/epsilon", "eval/distance", "closed"} <= tags
-    assert sorted(step for tag, step in logged if tag == "eval/distance") == [4, 8]
+
+def test_without_the_flag_tensorboard_is_neither_imported_nor_written(tmp_path):
+    code = ("import sys; from dataclasses import replace; from gait_search.domain import Problem; "
+            "from gait_search.dqn import DQNConfig, start_training, train_dqn; "
+            f"cfg = DQNConfig(episodes=4, max_steps=20, n_envs=4, learning_starts=40, batch_size=16, eval_every=4); "
+            f"train_dqn(start_training(Problem.make(20), cfg, seed=0), {str(tmp_path / 'run')!r}); "
+            "bad = [m for m in sys.modules if m.startswith('tensorboard') or m == 'torch.utils.tensorboard']; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["checkpoint.pt", "model.pt", "run", "training.csv",
+                                                           "training.png"]
+
+
+def test_tensorboard_into_a_file_is_refused_before_any_output(cli, tmp_path):
+    (a_file := tmp_path / "board").write_text("")
+    line = assert_one_line_error(*cli("train-dqn", *SMALL, "--out", tmp_path / "o", "--tensorboard", a_file))
+    assert "--tensorboard" in line and not (tmp_path / "o").exists()
+
+
+def test_compile_notice_only_when_numba_has_no_cached_kernels(tmp_path):
+    check = "from gait_search.cli.learn import _kernels_cold; print(_kernels_cold())"
+    cold = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True,
+                          env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})  # an empty numba cache
+    assert cold.stdout.strip() == "True", cold.stderr
+    # once the env has stepped (compiling and caching the kernels if need be) the cache is warm
+    step = "import numpy as np, walker.env; e = walker.env.EuplotesVectorEnv(2); e.reset(seed=0); e.step([0, 0])"
+    warm = subprocess.run([sys.executable, "-c", f"{step}; {check}"], capture_output=True, text=True)
+    assert warm.stdout.strip() == "False", warm.stderr
 
 
 def test_study_penalty_mode_trains_unmasked():
-    trainer = DQNTrainer(Problem.make(30), replace(TINY, episodes=4, masked=False, penalty=5.0), seed=0)
-    trainer.train()
-    assert trainer.env.core.penalty == 5.0
-    assert (trainer.buffer.reward[:len(trainer.buffer)] < -4).any()  # random play broke rules and paid
+    state = start_training(Problem.make(30), replace(TINY, episodes=4, masked=False, penalty=5.0), seed=0)
+    train_dqn(state)
+    assert state.env.core.penalty == 5.0
+    assert (state.buffer.reward[:len(state.buffer)] < -4).any()  # random play broke rules and paid
 
 
 # -- CLI ---------------------------------------------------------------------------------------------------------
@@ -204,9 +312,7 @@ SMALL = ["--episodes", "8", "--max-steps", "40", "--n-envs", "4", "--eval-every"
 
 
 def _result(path: Path) -> dict:
-    data = json.loads((path / "result.json").read_text())
-    data.pop("search_seconds")
-    return data
+    return {k: v for k, v in json.loads((path / "result.json").read_text()).items() if k != "search_seconds"}
 
 
 def test_train_dqn_writes_everything_and_play_dqn_reproduces_it(cli, tmp_path):
@@ -244,18 +350,18 @@ def test_ctrl_c_checkpoints_and_resume_continues_identically(cli, tmp_path, monk
     straight = tmp_path / "straight"
     assert cli("train-dqn", *SMALL, "--out", straight, "--no-animation")[0] == 0
 
-    original = DQNTrainer.train
+    import gait_search.dqn as dqn
 
-    def interrupted_train(self, out_dir=None, progress=None, on_step=None):
-        return original(self, out_dir, progress, on_step=_interrupt_at(50))
+    def interrupted_train(state, out_dir=None, progress=None, on_step=None, tensorboard=None):
+        return train_dqn(state, out_dir, progress, on_step=_interrupt_at(50), tensorboard=tensorboard)
 
-    monkeypatch.setattr(DQNTrainer, "train", interrupted_train)
+    monkeypatch.setattr(dqn, "train_dqn", interrupted_train)
     part = tmp_path / "part"
     rc, stdout, err = cli("train-dqn", *SMALL, "--out", part, "--no-animation")
     assert rc == 130 and "interrupted" in stdout
     for name in ("checkpoint.pt", "model.pt", "training.csv", "training.png", "result.json"):
         assert (part / name).is_file(), name
-    monkeypatch.setattr(DQNTrainer, "train", original)
+    monkeypatch.setattr(dqn, "train_dqn", train_dqn)
     rc, stdout, err = cli("train-dqn", "--resume", part, "--no-animation")
     assert rc == 0, err
     assert (part / "training.csv").read_bytes() == (straight / "training.csv").read_bytes()
@@ -283,9 +389,12 @@ def test_bad_options_exit_2_with_one_line(cli, tmp_path, argv):
     assert_one_line_error(*cli(*argv))
 
 
-def test_torch_is_imported_only_by_the_dqn_module():
+def test_torch_is_imported_only_by_the_dqn_package():
+    # the CLI reads the torch-free gait_search.dqn.config for its options; nothing of torch may load
     code = ("import sys, walker, gait_search.cli, walker.env, gait_search.domain, gait_search.results, "
-            "gait_search.replay, gait_search.plan; "
-            "bad = [m for m in ('torch', 'gait_search.dqn') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+            "gait_search.dqn, gait_search.dqn.buffer, gait_search.plan; "
+            "bad = [m for m in sys.modules if m == 'torch' or m.startswith('torch.') or "
+            "m.startswith('gait_search.dqn.') and m not in ('gait_search.dqn.config', 'gait_search.dqn.buffer')]; "
+            "print(bad); sys.exit(1 if bad else 0)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).parents[1])
     assert proc.returncode == 0, proc.stdout + proc.stderr

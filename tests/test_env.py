@@ -2,33 +2,73 @@
 
 from __future__ import annotations
 
+import doctest
 import math
+import re
+import subprocess
+import sys
 import warnings
 
 import gymnasium
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 import walker
-from walker import physics
-from walker.env import EuplotesEnv, EuplotesVectorEnv
+import walker.env  # registers walker/Euplotes-v0
+from walker import layout, physics
+from walker.env import ENV_ID, EuplotesEnv, EuplotesVectorEnv
 from walker.errors import WalkerInputError
 from walker.gait import GaitRules
+from walker.layout import (BASE_X, BASE_Y, CX, CY, MAX_CIRRI, MODE, OBS_ACROSS, OBS_ALONG, OBS_HEADING, OBS_MODES,
+                           OBS_PENDING, OBS_PREVIOUS, OBS_ROTATION, THETA, TIP_X, TIP_Y, obs_slice, obs_start)
 from walker.params import WalkerParams
 
 N = 14
 ID = "walker/Euplotes-v0"
+MODES, PREVIOUS = obs_slice(OBS_MODES, N), obs_slice(OBS_PREVIOUS, N)
+COS, SIN = obs_start(OBS_HEADING, N), obs_start(OBS_HEADING, N) + 1
 
 
 def _random_legal(rng, mask):
     return int(rng.choice(np.flatnonzero(mask)))
 
 
-def _layout(n=N):
-    return {"modes": slice(0, n), "sx": slice(n, 2 * n), "sy": slice(2 * n, 3 * n), "cos": 3 * n, "sin": 3 * n + 1,
-            "prev": slice(3 * n + 2, 4 * n + 2), "dx": 4 * n + 2, "dy": 4 * n + 3, "rot": 4 * n + 4}
+def _run(code: str) -> str:
+    """Run ``code`` in a fresh interpreter (no imports of this test session leak in); return stdout."""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+# -- registration -----------------------------------------------------------------------------------------
+
+def test_import_walker_leaves_other_packages_imports_intact():
+    out = _run("import sys, pkgutil, importlib.resources\n"
+               "hooks = list(sys.meta_path)\n"
+               "import walker\n"
+               "assert sys.meta_path == hooks, 'import walker changed sys.meta_path'\n"
+               "assert not {'gymnasium', 'numba', 'matplotlib'} & set(sys.modules)\n"
+               "import gymnasium\n"
+               "data = pkgutil.get_data('gymnasium', '__init__.py')\n"
+               "assert isinstance(data, bytes) and data, data\n"
+               "assert (importlib.resources.files('gymnasium') / '__init__.py').is_file()\n"
+               "assert 'walker/Euplotes-v0' not in gymnasium.registry  # walker.env registers it, not walker\n"
+               "print('ok')")
+    assert out.strip() == "ok"
+
+
+def test_registration_follows_gymnasium_convention():
+    out = _run("import gymnasium\n"
+               "env = gymnasium.make('walker.env:walker/Euplotes-v0')  # gymnasium imports walker.env\n"
+               "print(type(env.unwrapped).__name__)\n"
+               "import walker.env\n"
+               "print(type(gymnasium.make('walker/Euplotes-v0').unwrapped).__name__)")
+    assert out.split() == ["EuplotesEnv", "EuplotesEnv"]
+    assert ENV_ID == ID and gymnasium.spec(ID).entry_point == "walker.env:EuplotesEnv"
 
 
 # -- API ------------------------------------------------------------------------------------------------
@@ -43,19 +83,64 @@ def test_check_env_passes_without_warnings(noop):
     assert [str(w.message) for w in caught] == []
 
 
-def test_make_after_import_walker_and_docstring_example():
+def test_make_after_import_walker_env():
     env = gymnasium.make(ID)
     assert isinstance(env.unwrapped, EuplotesEnv)
     obs, info = env.reset(seed=0)
-    assert obs.shape == (4 * N + 5,) and obs.dtype == np.float32
+    assert obs.shape == (layout.observation_size(N),) and obs.dtype == np.float32
     for leg in (12, 3, 2):
         obs, reward, terminated, truncated, info = env.step(leg - 1)
     assert info["distance"] == pytest.approx(walker.simulate([12, 3, 2]).distance_x, abs=1e-12)
     for key in ("action_mask", "rule_broken", "gait_state", "distance", "step"):
         assert key in info
-    assert EuplotesEnv.__doc__ and all(h in EuplotesEnv.__doc__ for h in
-                                       ("Action space", "Observation space", "Rewards", "Starting state",
-                                        "Episode end", "Arguments", "Example"))
+
+
+def test_observation_layout_contract_for_14_cirri():
+    """The observation of Larson's 14 cirri, in numbers (what a trained network's inputs mean)."""
+    assert layout.observation_size(14) == 4 * 14 + 5 == 61
+    assert layout.observation_layout(14) == {
+        "MODES": slice(0, 14), "ALONG": slice(14, 28), "ACROSS": slice(28, 42), "HEADING": slice(42, 44),
+        "PREVIOUS": slice(44, 58), "PENDING": slice(58, 60), "ROTATION": slice(60, 61)}
+    assert EuplotesEnv().observation_space.shape == (61,)
+
+
+def _manual_observation_table():
+    """(field constant, first index, size) for each row of the manual's observation table, at N."""
+    rows = re.findall(r"^\s*``(OBS_\w+)``\s+``([^`]+)``\s+(\S+)\s", EuplotesEnv.__doc__, re.M)
+    assert len(rows) == len(layout.OBS_FIELDS)
+
+    def value(expr, n):  # "3N+2" -> 3 * n + 2
+        return eval(re.sub(r"(\d)N", r"\1*N", expr), {"N": n})
+
+    return lambda n: [(name, value(re.split(r" \.\. |, ", index)[0], n), value(size, n)) for name, index, size in rows]
+
+
+@pytest.mark.parametrize("n", [3, 14, 63])
+def test_manual_documents_the_real_spaces(n):
+    """The manual's observation table, its Box and Discrete sizes are those of the env and of walker.layout."""
+    g = walker.parse_geometry("".join(f"{{c{i} [{i % 8}, {i // 8}]}}" for i in range(n)))
+    for noop in (False, True):
+        env = EuplotesEnv(g, noop=noop)
+        assert env.action_space.n == (n + 1 if noop else n)
+        assert env.observation_space.shape == (layout.observation_size(n),)
+    doc = EuplotesEnv.__doc__
+    box = re.search(r"``Box\((\d) N \+ (\d),\)``", doc)
+    assert int(box[1]) * n + int(box[2]) == layout.observation_size(n)
+    assert "``Discrete(N)``" in doc and "``Discrete(N + 1)``" in doc
+    table = _manual_observation_table()(n)
+    assert [name for name, _, _ in table] == [f"OBS_{field}" for field in layout.OBS_FIELDS]
+    for name, first, size in table:
+        assert obs_slice(getattr(layout, name), n) == slice(first, first + size), name
+
+
+@pytest.mark.parametrize("cls", [EuplotesEnv, EuplotesVectorEnv])
+def test_documented_examples_run(cls):
+    finder = doctest.DocTestFinder(recurse=False)
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
+    (test,) = finder.find(cls, globs={})
+    assert test.examples
+    runner.run(test)
+    assert runner.failures == 0
 
 
 def test_rewards_follow_the_simulator_exactly():
@@ -110,9 +195,8 @@ def test_bad_arguments_raise_input_errors():
 # -- observation ----------------------------------------------------------------------------------------
 
 def _pending_world(obs, theta, length):
-    L = _layout()
     c, s = math.cos(theta), math.sin(theta)
-    dx, dy = obs[L["dx"]] * length, obs[L["dy"]] * length
+    dx, dy = obs[obs_slice(OBS_PENDING, N)] * length
     return c * dx - s * dy, s * dx + c * dy
 
 
@@ -120,33 +204,34 @@ def test_observation_is_the_state_in_the_cell_frame():
     rng = np.random.default_rng(0)
     env = EuplotesEnv(max_episode_steps=None)
     obs, info = env.reset(seed=0, options={"random_modes": True, "random_heading": True})
-    L, o = _layout(), physics.offsets(N)
     for t in range(120):
         a = _random_legal(rng, info["action_mask"])
         obs, r, term, trunc, info = env.step(a)
         s = env.state
-        theta = s[physics.THETA]
-        modes = s[o["MODE"]:o["MODE"] + N]
-        assert np.array_equal(obs[L["modes"]], modes.astype(np.float32))
-        ex = s[o["PX"]:o["PX"] + N] - s[o["BX"]:o["BX"] + N]
-        ey = s[o["PY"]:o["PY"] + N] - s[o["BY"]:o["BY"] + N]
+        theta = s[THETA]
+        modes = layout.block(s, MODE, N)
+        assert np.array_equal(obs[MODES], modes.astype(np.float32))
+        ex = layout.block(s, TIP_X, N) - layout.block(s, BASE_X, N)
+        ey = layout.block(s, TIP_Y, N) - layout.block(s, BASE_Y, N)
         along = (math.cos(theta) * ex + math.sin(theta) * ey) / 0.5
         across = (-math.sin(theta) * ex + math.cos(theta) * ey) / 0.5
-        assert np.allclose(obs[L["sx"]], np.where(modes == 0, along, 0), atol=1e-5)
-        assert np.allclose(obs[L["sy"]], np.where(modes == 0, across, 0), atol=1e-5)
-        assert obs[L["cos"]] == pytest.approx(math.cos(theta), abs=1e-6)
-        assert obs[L["sin"]] == pytest.approx(math.sin(theta), abs=1e-6)
+        assert np.allclose(obs[obs_slice(OBS_ALONG, N)], np.where(modes == 0, along, 0), atol=1e-5)
+        assert np.allclose(obs[obs_slice(OBS_ACROSS, N)], np.where(modes == 0, across, 0), atol=1e-5)
+        assert obs[COS] == pytest.approx(math.cos(theta), abs=1e-6)
+        assert obs[SIN] == pytest.approx(math.sin(theta), abs=1e-6)
         prev = np.zeros(N, np.float32)
         prev[a] = 1
-        assert np.array_equal(obs[L["prev"]], prev)
+        assert np.array_equal(obs[PREVIOUS], prev)
         assert obs in env.observation_space
         # the pending motion is exactly the next step's displacement, whatever is commanded now
         probe = s.copy()
-        x0, y0 = probe[0], probe[1]
+        x0, y0 = probe[CX], probe[CY]
         physics.step_inplace(probe, int(rng.integers(-1, N)), 0.0, env.core.prm)
         px, py = _pending_world(obs, theta, 0.5)
-        assert probe[0] - x0 == pytest.approx(px, abs=1e-6)
-        assert probe[1] - y0 == pytest.approx(py, abs=1e-6)
+        assert probe[CX] - x0 == pytest.approx(px, abs=1e-6)
+        assert probe[CY] - y0 == pytest.approx(py, abs=1e-6)
+        turned = math.remainder(probe[THETA] - theta, 2 * math.pi)  # theta wraps at +-2 pi
+        assert turned * env.core.rim / 0.5 == pytest.approx(float(obs[obs_start(OBS_ROTATION, N)]), abs=1e-6)
 
 
 def test_observation_is_markov_across_histories():
@@ -159,7 +244,7 @@ def test_observation_is_markov_across_histories():
         oa, *_ = env_a.step(leg - 1)
     for leg in (12, 5, 3, 5, 2, 14):
         ob, *_ = env_b.step(leg - 1)
-    assert np.array_equal(oa[:N], ob[:N]) and not np.allclose(oa, ob)
+    assert np.array_equal(oa[MODES], ob[MODES]) and not np.allclose(oa, ob)
     # the same state restored into a fresh env gives the same observation and the same future
     env_c = EuplotesEnv(max_episode_steps=None)
     oc, _ = env_c.reset(options={"state": env_a.state.copy(), "previous_leg": 14})
@@ -179,8 +264,8 @@ def test_heading_reward_is_rotation_invariant():
     for seed in range(3):
         env = EuplotesEnv(reward="heading", max_episode_steps=None)
         obs, _ = env.reset(seed=seed, options={"random_heading": True})
-        assert env.state[physics.THETA] != 0.0
-        assert obs[3 * N] == pytest.approx(1.0) and obs[3 * N + 1] == pytest.approx(0.0, abs=1e-7)
+        assert env.state[THETA] != 0.0
+        assert obs[COS] == pytest.approx(1.0) and obs[SIN] == pytest.approx(0.0, abs=1e-7)
         got = [env.step(leg - 1)[1] for leg in legs]
         assert np.allclose(got, expected, atol=1e-9)
 
@@ -190,8 +275,8 @@ def test_random_starts_respect_the_rules_and_are_seeded():
     first = None
     for k in range(200):
         obs, info = env.reset(seed=k, options={"random_modes": True, "random_heading": 0.3})
-        assert N - obs[:N].sum() >= 5
-        assert abs(env.state[physics.THETA]) <= 0.3
+        assert N - obs[MODES].sum() >= 5
+        assert abs(env.state[THETA]) <= 0.3
         if k == 0:
             first = obs.copy()
     assert np.array_equal(env.reset(seed=0, options={"random_modes": True, "random_heading": 0.3})[0], first)
@@ -201,13 +286,14 @@ def test_random_starts_respect_the_rules_and_are_seeded():
 
 @pytest.mark.parametrize("rules", [GaitRules(), GaitRules(3, False), GaitRules(6, True), GaitRules.none()])
 @pytest.mark.parametrize("noop", [False, True])
-def test_masks_forbid_exactly_the_rule_breaking_commands(rules, noop):
+@pytest.mark.parametrize("illegal", ["refuse", "execute"])
+def test_masks_forbid_exactly_the_rule_breaking_commands(rules, noop, illegal):
     rng = np.random.default_rng(7)
-    env = EuplotesEnv(rules=rules, noop=noop, max_episode_steps=None)
+    env = EuplotesEnv(rules=rules, noop=noop, illegal=illegal, max_episode_steps=None)
     obs, info = env.reset(seed=0, options={"random_modes": True})
     prev = None
     for t in range(400):
-        modes = obs[:N].astype(int)
+        modes = obs[MODES].astype(int)
         attached = N - modes.sum()
         expected = []
         for k in range(N):
@@ -224,14 +310,23 @@ def test_masks_forbid_exactly_the_rule_breaking_commands(rules, noop):
         # take any action (legal or not): the flag says whether it was forbidden
         a = int(rng.integers(env.action_space.n)) if t % 3 == 0 else _random_legal(rng, info["action_mask"])
         was_legal = bool(info["action_mask"][a])
+        before = obs[MODES].copy()
         obs, r, term, trunc, info = env.step(a)
         assert info["rule_broken"] == (not was_legal)
-        prev = a if a < N else None
+        assert info["refused"] == (not was_legal and illegal == "refuse")
+        assert np.array_equal(env.unwrapped.action_masks(), info["action_mask"].astype(bool))
+        if info["refused"]:  # nothing changes but time: the modes and the previous command stay
+            assert np.array_equal(obs[MODES], before)
+        else:
+            prev = a if a < N else None
+        if term:
+            break
 
 
 def test_penalty_mode_charges_rule_breaking_steps():
-    plain = EuplotesEnv(rules=GaitRules(3, True), max_episode_steps=None)
+    plain = EuplotesEnv(rules=GaitRules(3, True), illegal="execute", max_episode_steps=None)
     pen = EuplotesEnv(rules=GaitRules(3, True), penalty=5.0, max_episode_steps=None)
+    assert pen.core.illegal == "execute"  # the study's penalty mode executes every command
     plain.reset(seed=0)
     pen.reset(seed=0)
     # legs 1..12 release one cirrus each (2 attached after leg 12: charged); leg 1 re-attaches (3 attached,
@@ -260,12 +355,99 @@ def test_no_legal_command_terminates():
     assert not env.step(3)[2]
 
 
+# -- forbidden commands: refused (default) or executed ------------------------------------------------
+
+RULE_FREE_20 = [2, 1, 14, 5, 3, 4, 13, 8, 12, 7, 6, 11, 9, 10, 2, 2, 2, 2, 10, 12]  # walks 5.40 executed
+LEGAL_BEST_20 = 2.6454
+
+
+def test_breaking_the_rules_earns_no_more_than_the_legal_best():
+    executed = EuplotesEnv(illegal="execute", max_episode_steps=None)
+    executed.reset(seed=0)
+    for leg in RULE_FREE_20:
+        *_, info = executed.step(leg - 1)
+    assert info["distance"] == pytest.approx(5.4006, abs=1e-4)
+    env = gymnasium.make(ID, max_episode_steps=None)
+    env.reset(seed=0)
+    rewards, refused = [], 0
+    for leg in RULE_FREE_20:
+        _, r, term, _, info = env.step(leg - 1)
+        rewards.append(r)
+        refused += info["refused"]
+        assert not term
+    assert refused == 6 and sum(rewards) <= LEGAL_BEST_20
+    assert sum(rewards) == pytest.approx(info["distance"] - refused * env.unwrapped.core.refusal_penalty, abs=1e-12)
+
+
+def test_a_refused_command_is_a_charged_command_free_step():
+    env = EuplotesEnv(max_episode_steps=None, refusal_penalty=0.25)
+    env.reset(seed=0)
+    for leg in range(1, 12):  # 3 cirri left attached: detaching leg 12 is forbidden
+        env.step(leg - 1)
+    state, prm = env.state.copy(), env.core.prm
+    expected = physics.step_inplace(state, physics.NO_LEG, 0.0, prm)
+    obs, r, term, _, info = env.step(11)
+    assert info["rule_broken"] and info["refused"] and not term
+    assert np.array_equal(env.state, state) and r == pytest.approx(expected - 0.25, abs=1e-15)
+    assert env.previous_leg == 11 and obs[PREVIOUS].argmax() == 10  # the last executed command stays
+    assert not info["action_mask"][10] and info["action_mask"][0]  # ... so leg 11 still may not repeat
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), noop=st.booleans())
+def test_masked_play_is_the_same_in_both_modes(seed, noop):
+    """For an agent that obeys the mask, refusing and executing are one env (results stay identical)."""
+    rng = np.random.default_rng(seed)
+    envs = [EuplotesVectorEnv(3, noop=noop, illegal=mode, params=WalkerParams(p_switch=0.7), max_episode_steps=20,
+                              reset_options={"random_modes": True}) for mode in ("refuse", "execute")]
+    outs = [env.reset(seed=seed) for env in envs]
+    for _ in range(45):
+        acts = np.array([_random_legal(rng, m) for m in outs[0][1]["action_mask"]])
+        outs = [env.step(acts) for env in envs]
+        (o1, r1, t1, u1, i1), (o2, r2, t2, u2, i2) = outs
+        assert np.array_equal(o1, o2) and np.array_equal(r1, r2) and np.array_equal(t1, t2)
+        assert not i1["rule_broken"].any() and np.array_equal(i1["action_mask"], i2["action_mask"])
+        outs = [(o1, i1), (o2, i2)]
+
+
+def test_dead_ends_where_they_are_and_are_not_reachable():
+    legs = list(range(13))  # detach 13 of the 14 cirri
+    executed = EuplotesEnv(illegal="execute", max_episode_steps=None)
+    executed.reset(seed=0)
+    ends = [executed.step(k)[2] for k in legs]
+    assert ends == [False] * 12 + [True]  # one cirrus attached: no toggle is legal
+    assert not executed.action_mask().any()
+    refused = EuplotesEnv(max_episode_steps=None)
+    refused.reset(seed=0)
+    for k in legs + legs:
+        obs, _, term, _, info = refused.step(k)
+        assert not term and N - obs[MODES].sum() >= 3
+    four = EuplotesEnv(walker.parse_geometry("{a [0, 0]} {b [1, 0]} {c [0, 1]} {d [1, 1]}"))
+    four.reset(seed=0)
+    assert four.step(0)[2]  # N = min_attached + 1: detaching any cirrus is a dead end
+    for k in range(4):  # and it lasts: every toggle is refused, nothing changes
+        _, _, term, _, info = four.step(k)
+        assert term and info["refused"]
+
+
+def test_bad_illegal_arguments_raise_input_errors():
+    with pytest.raises(WalkerInputError, match="illegal must be one of refuse, execute"):
+        EuplotesEnv(illegal="ignore")
+    with pytest.raises(WalkerInputError, match="refusal_penalty must be a finite number >= 0"):
+        EuplotesVectorEnv(2, refusal_penalty=-1)
+    assert EuplotesEnv().core.illegal == "refuse" and EuplotesEnv(penalty=5).core.illegal == "execute"
+    envs = EuplotesVectorEnv(2)
+    _, info = envs.reset(seed=0)
+    assert envs.action_masks().dtype == np.bool_ and np.array_equal(envs.action_masks(), info["action_mask"] == 1)
+    assert not info["refused"].any() and info["_refused"].all()
+
+
 def test_noop_commands_nothing_and_clears_the_previous_leg():
     env = EuplotesEnv(noop=True, max_episode_steps=None)
     obs, info = env.reset(seed=0)
     env.step(11)
     obs, r, term, trunc, info = env.step(N)
-    assert env.previous_leg is None and not obs[3 * N + 2:4 * N + 2].any()
+    assert env.previous_leg is None and not obs[PREVIOUS].any()
     assert info["action_mask"][11] == 1  # leg 12 may be commanded again after a no-op
     traj = walker.simulate([12, 0])
     assert info["distance"] == pytest.approx(traj.distance_x, abs=1e-12)
@@ -340,7 +522,7 @@ def test_vector_env_same_step_autoreset_and_partial_reset():
     for t in range(3):
         obs, rew, term, trunc, info = venv.step(np.array([11, 2 + t]))
     assert trunc.all() and "final_obs" in info and info["_final_obs"].all()
-    assert info["final_obs"][0][11] == 1.0  # the final observation still shows leg 12 moving
+    assert info["final_obs"][0][MODES][11] == 1.0  # the final observation still shows leg 12 moving
     assert np.array_equal(obs[0], venv.reset(seed=0)[0][0])  # already reset to the start
     venv.step(np.array([0, 1]))
     obs, info = venv.reset(options={"reset_mask": np.array([True, False])})
@@ -352,14 +534,24 @@ def test_vector_env_same_step_autoreset_and_partial_reset():
 def test_reset_options_are_the_default_of_resets_and_autoresets():
     env = gymnasium.make(ID, reset_options={"random_modes": True})
     obs, _ = env.reset(seed=0)
-    assert obs[:N].any()
-    assert not env.reset(seed=0, options={"random_modes": False})[0][:N].any()
+    assert obs[MODES].any()
+    assert not env.reset(seed=0, options={"random_modes": False})[0][MODES].any()
     venv = EuplotesVectorEnv(3, max_episode_steps=2, reset_options={"random_modes": True},
                              autoreset_mode=AutoresetMode.SAME_STEP)
     obs, _ = venv.reset(seed=1)
-    assert obs[:, :N].any(axis=1).all()
+    assert obs[:, MODES].any(axis=1).all()
     for _ in range(2):
         obs, *_ = venv.step(np.zeros(3, np.int64) + 13)
-    assert obs[:, :N].any(axis=1).all()  # autoreset to random modes again
+    assert obs[:, MODES].any(axis=1).all()  # autoreset to random modes again
     with pytest.raises(WalkerInputError):
         EuplotesVectorEnv(2, reset_options={"bogus": 1})
+
+
+def test_vector_env_reports_the_gait_state_up_to_the_largest_layout():
+    """63 cirri (walker.layout.MAX_CIRRI, geometry's limit) still give the true int64 bitmask."""
+    g = walker.parse_geometry("".join(f"{{c{i} [{i % 8}, {i // 8}]}}" for i in range(MAX_CIRRI)))
+    venv = EuplotesVectorEnv(2, g, rules=GaitRules.none(), max_episode_steps=None)
+    venv.reset(seed=0)
+    for leg in range(MAX_CIRRI):
+        *_, info = venv.step(np.array([leg, 0]))
+    assert info["gait_state"].tolist() == [(1 << MAX_CIRRI) - 1, walker.gait.encode([1] + [0] * (MAX_CIRRI - 1))]

@@ -81,10 +81,13 @@ def test_render_rgb_shows_the_modes(geometry):
     b = render_rgb(s2, geometry, step=0, distance=0.0)
     diff = np.any(a != b, axis=-1)
     assert diff.sum() > 100
-    # the moving cirri's colour appears only in b's cell panel (left 60 %; the legend holds it in both)
+    # the moving cirri's colour appears only in b's cell overview (right column, top; the legend below
+    # it and the trail's current point, left, hold it in both)
     orange = np.array([int(MOVING_COLOR[i:i + 2], 16) for i in (1, 3, 5)])
     def n_orange(img):
-        return int(np.all(np.abs(img[:, :int(0.6 * img.shape[1])].astype(int) - orange) < 12, axis=-1).sum())
+        h, w = img.shape[:2]
+        overview = img[:int(0.55 * h), int(0.575 * w):]
+        return int(np.all(np.abs(overview.astype(int) - orange) < 12, axis=-1).sum())
     assert n_orange(a) == 0 and n_orange(b) > 20
 
 
@@ -129,8 +132,8 @@ def test_gif_has_one_frame_per_state_and_is_deterministic(states, geometry, tmp_
     # the shared palette keeps the colours that frame 0 lacks (the trail; moving cirri in the cell)
     from walker.render import TRAIL_COLOR
     green = np.array([int(TRAIL_COLOR[i:i + 2], 16) for i in (1, 3, 5)])
-    def n_green(img):
-        return int(np.all(np.abs(img.astype(int) - green) < 16, axis=-1).sum())
+    def n_green(img):  # in the trail panel (left; the legend, right, shows the colour in every frame)
+        return int(np.all(np.abs(img[:, :int(0.55 * img.shape[1])].astype(int) - green) < 16, axis=-1).sum())
     assert n_green(first) == 0 and n_green(last) > 30
     assert a.read_bytes() == b.read_bytes()
     assert calls == [(i, 13) for i in range(1, 14)]
@@ -251,7 +254,7 @@ def test_cli_render_default_gif(tmp_path, capsys):
         assert im.n_frames == 9
     assert out.count("\n") == 1 and str(gif) in out and "9 frames" in out
     first = gif.read_bytes()
-    rc, out, err = _run(capsys, "render", res, "--fps", "4")  # re-rendering overwrites the default file
+    rc, out, err = _run(capsys, "render", res, "--fps", "4", "--overwrite")  # replacing needs --overwrite
     assert rc == 0, err
     assert gif.read_bytes() != first
     with Image.open(gif) as im:
@@ -332,3 +335,95 @@ def test_cli_import_stays_light():
             "print(sorted(m for m in ('matplotlib', 'PIL', 'imageio_ffmpeg') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+# -- readable pictures: units, orientation, row order, the animation's panels ---------------------
+
+def test_gait_rows_run_front_to_back_with_leg_order_as_an_option(geometry, tmp_path):
+    from walker.render import gait_rows, save_gait_diagram
+
+    rows = gait_rows(geometry.n_cirri, geometry)
+    x = geometry.bases[rows, 0]
+    assert np.all(np.diff(x) <= 0)  # frontmost (largest x along the initial heading) first
+    assert geometry.names[rows[0]] == "a" and geometry.names[rows[-1]] == "m"
+    assert gait_rows(geometry.n_cirri, geometry, "leg").tolist() == list(range(geometry.n_cirri))
+    assert gait_rows(4).tolist() == [0, 1, 2, 3]  # without a layout: leg order
+    with pytest.raises(WalkerInputError, match="front_to_back, leg"):
+        gait_rows(14, geometry, "random")
+    with pytest.raises(WalkerInputError, match="needs the layout"):
+        gait_rows(14, None, "front_to_back")
+    tr = simulate(GAIT * 3, geometry)
+    a = save_gait_diagram(tr.modes, tmp_path / "a.png", legs=tr.legs, geometry=geometry)
+    b = save_gait_diagram(tr.modes, tmp_path / "b.png", legs=tr.legs, geometry=geometry, order="leg")
+    again = save_gait_diagram(tr.modes, tmp_path / "c.png", legs=tr.legs, geometry=geometry)
+    assert a.read_bytes() != b.read_bytes() and a.read_bytes() == again.read_bytes()
+
+
+def test_animation_frame_zooms_large_labels_units_and_holds_the_tethers(geometry):
+    from walker.render import UNIT
+    from walker.render.frame import FrameRenderer, draw_frame
+    from walker.render.outline import max_stretch, tether_magnification, tether_tips
+
+    legs = GAIT * 10  # long enough for stretches beyond what x200 fits
+    states = simulate_states(legs, geometry)
+    stretch = max_stretch(states, geometry.n_cirri)
+    magnify = tether_magnification(geometry, stretch)
+    assert magnify <= tether_magnification(geometry) and stretch * magnify <= 0.3 * geometry.span + 1e-9
+    tips = tether_tips(states, geometry.n_cirri, magnify)
+    r = FrameRenderer(geometry, title="t", thetas=states[:, 2], tether_reach=np.abs(tips).max(axis=0),
+                      magnify=magnify)
+    zoom, overview = r.tr.get_position(), r.ax.get_position()
+    assert zoom.width * zoom.height > 1.5 * overview.width * overview.height  # the zoom is the readable one
+    assert UNIT in r.tr.get_xlabel() and UNIT in r.tr.get_ylabel()
+    for t in range(states.shape[0]):
+        draw_frame(r, states, t, legs)
+        (x0, x1), (y0, y1) = r.ax.get_xlim(), r.ax.get_ylim()
+        ends = tether_tips(states[t], geometry.n_cirri, magnify) + states[t, :2]
+        assert np.all((ends[:, 0] > x0) & (ends[:, 0] < x1) & (ends[:, 1] > y0) & (ends[:, 1] < y1)), t
+    # the centre is marked on the outline, not on cirrus h (7 units from the centroid)
+    marks = np.column_stack(r.centre.get_data())
+    h = geometry.bases[geometry.names.index("h")]
+    assert np.hypot(*(marks - (h - geometry.centroid + states[-1, :2])).T).min() > 0.1 * geometry.span
+    assert UNIT in r.info.get_text()
+    r.close()
+
+
+def test_layout_figure_is_written_and_reproducible(geometry, tmp_path):
+    from walker.render import save_layout_figure
+
+    a = save_layout_figure(geometry, tmp_path / "a.png")
+    b = save_layout_figure(geometry, tmp_path / "b.png", title="Larson's layout")
+    with Image.open(a) as im:
+        assert im.size == (900, 520)
+    assert a.read_bytes() == save_layout_figure(geometry, tmp_path / "c.png").read_bytes()
+    assert a.read_bytes() != b.read_bytes()
+
+
+def test_compare_times_read_as_plain_numbers():
+    from gait_search.compare import time_label
+
+    assert [time_label(v) for v in (0.12, 1.5, 0.0934, 0.00028, 3.5e-5, 12.3)] == [
+        "120 ms", "1.5 s", "93 ms", "280 µs", "35 µs", "12 s"]
+
+
+def test_sweep_figure_draws_the_best_known_only_on_the_default_problem(tmp_path):
+    from gait_search.reference import BEST_KNOWN
+    from gait_search.sweep import run_sweep, sweep_figure
+    from gait_search.sweep.figure import best_known_line
+
+    sw = run_sweep("greedy", "steps", [10, 15], range(2), out_dir=tmp_path / "a", workers=1)
+    assert best_known_line(sw) == {"10": BEST_KNOWN[10], "15": BEST_KNOWN[15]}
+    assert sweep_figure(sw, tmp_path / "a" / "sweep.png").stat().st_size > 0
+    other = run_sweep("greedy", "ties", ["lowest", "random"], range(2), steps=15, out_dir=tmp_path / "b",
+                      workers=1, params=WalkerParams(eta=25.0))
+    assert best_known_line(other) == {}
+    same = run_sweep("greedy", "ties", ["lowest", "random"], range(2), steps=15, out_dir=tmp_path / "c", workers=1)
+    assert best_known_line(same) == {"lowest": BEST_KNOWN[15], "random": BEST_KNOWN[15]}
+
+
+def test_visited_states_axes_name_the_cirri():
+    from gait_search.dqn.plots import _cirri
+
+    names = default_geometry().names
+    assert _cirri(names, 0, 7) == "a–g" and _cirri(names, 7, 14) == "h–n" and _cirri(names, 7, 8) == "h"
+    assert _cirri(None, 0, 7) == "legs 1–7"

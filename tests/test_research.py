@@ -13,6 +13,8 @@ import pytest
 from walker.errors import WalkerInputError
 from walker.geometry import default_geometry
 from walker.model import simulate
+from gait_search import cells as cells_mod
+from gait_search import planners
 from gait_search import sweep as sweep_mod
 from gait_search.analysis import analyze, find_period, front_to_back_index, spearman, tail_speed
 
@@ -32,13 +34,13 @@ def rows_without_timing(path):
 
 def counting_run_cell(monkeypatch):
     calls = []
-    real = sweep_mod.run_cell
+    real = cells_mod.run_cell
 
     def counted(planner, settings, problem, seed):
         calls.append((settings.get("depth"), seed))
         return real(planner, settings, problem, seed)
 
-    monkeypatch.setattr(sweep_mod, "run_cell", counted)
+    monkeypatch.setattr(cells_mod, "run_cell", counted)
     return calls
 
 
@@ -112,10 +114,10 @@ def test_parsers():
     assert sweep_mod.parse_list("1-4,8", "--depths") == ["1", "2", "3", "4", "8"]
     assert sweep_mod.parse_seeds("3") == [0, 1, 2]
     assert sweep_mod.parse_seeds("5,2-3") == [2, 3, 5]
-    assert sweep_mod.convert_setting("mcts", "reuse", "no") is False
-    assert sweep_mod.convert_setting("mcts", "time_budget", "none") is None
+    assert planners.get("mcts").convert("reuse", "no") is False
+    assert planners.get("mcts").convert("time_budget", "none") is None
     with pytest.raises(WalkerInputError, match="depth must be an integer"):
-        sweep_mod.convert_setting("mcts", "depth", "deep")
+        planners.get("mcts").convert("depth", "deep")
 
 
 def test_sweep_cli_vary_writes_csv_and_figure(cli, tmp_path):
@@ -164,7 +166,7 @@ def test_compare_with_a_dqn(tmp_path, monkeypatch):
 
     def play(model_path, problem, seed):
         seen.append((model_path, problem.steps, seed))
-        plan = random_plan(problem, seed)
+        plan = random_plan(problem, seed=seed)
         plan.planner = "dqn"
         return plan
 
@@ -229,7 +231,7 @@ def test_no_period_for_random_gaits():
     from gait_search.domain import Problem
 
     for seed in range(20):
-        plan = random_plan(Problem.make(100), seed)
+        plan = random_plan(Problem.make(100), seed=seed)
         assert find_period(plan.legs) is None, seed
     rng = np.random.default_rng(0)
     for _ in range(20):

@@ -15,8 +15,10 @@ from walker.params import WalkerParams
 from gait_search import mcts as M
 from gait_search.baselines import random_plan
 from gait_search.beam import beam_search, greedy_plan
-from gait_search.domain import Problem
+from gait_search.configs import GreedyConfig
+from gait_search.domain import Problem, domain_execute
 from gait_search.mcts import MCTSConfig, mcts_plan
+from gait_search.mcts.planner import TIME_BUDGET_CHUNK
 from gait_search.reference import BEST_KNOWN
 from gait_search.rng import make_rng
 
@@ -40,8 +42,8 @@ PLANNERS = {
     "mcts-greedy-leaf": lambda p, s: mcts_plan(p, MCTSConfig(simulations=20, leaf="greedy", rollout_depth=2), s),
     "beam": lambda p, s: beam_search(p, 50, s),
     "greedy": lambda p, s: greedy_plan(p, seed=s),
-    "greedy-immediate": lambda p, s: greedy_plan(p, "immediate", "lowest", s),
-    "random": lambda p, s: random_plan(p, s),
+    "greedy-immediate": lambda p, s: greedy_plan(p, GreedyConfig("immediate", "lowest"), s),
+    "random": lambda p, s: random_plan(p, seed=s),
 }
 
 
@@ -56,11 +58,16 @@ def test_plans_obey_every_active_rule(name, rules):
 def test_without_rules_the_planners_may_repeat_and_drop_below_three():
     plan = beam_search(Problem.make(30, rules=GaitRules.none()), 200, 0)
     assert len(plan.legs) == 30  # legal by definition; just make sure the unconstrained search runs
+    # and it uses the freedom: some leg is commanded twice in a row, and fewer than three cirri
+    # stay attached at some point (all moving cirri pull the cell forward together)
+    assert np.any(plan.legs[1:] == plan.legs[:-1])
+    assert (plan.trajectory.modes == 0).sum(axis=1).min() < GaitRules().min_attached
+    assert plan.distance_x > beam_search(Problem.make(30), 200, 0).distance_x
 
 
 def test_closed_loop_planners_obey_rules_when_toggles_fail():
     problem = Problem.make(30, params=WalkerParams(p_switch=0.6))
-    for plan in (mcts_plan(problem, MCTSConfig(simulations=30), 4), random_plan(problem, 4)):
+    for plan in (mcts_plan(problem, MCTSConfig(simulations=30), 4), random_plan(problem, seed=4)):
         assert_obeys(plan, problem.rules)
         replay = simulate(plan.legs, problem.geometry, problem.params, seed=4)
         np.testing.assert_array_equal(replay.x, plan.trajectory.x)
@@ -75,7 +82,7 @@ def test_no_legal_command_is_a_clear_error():
     from walker.geometry import parse_geometry
     tri = parse_geometry("{a [0, 0]} {b [1, 0]} {c [0, 1]}")
     for planner in (lambda p: mcts_plan(p, MCTSConfig(simulations=5), 0), lambda p: beam_search(p, 5, 0),
-                    lambda p: random_plan(p, 0)):
+                    lambda p: random_plan(p, seed=0)):
         with pytest.raises(WalkerInputError, match="no legal command"):
             planner(Problem.make(5, geometry=tri))
 
@@ -101,7 +108,7 @@ def test_beam_reaches_the_best_known_20_step_gait():
 
 
 def test_the_study_greedy_planner_toggles_two_legs_forever():
-    plan = greedy_plan(Problem.make(20), "immediate", "lowest", 0)
+    plan = greedy_plan(Problem.make(20), GreedyConfig("immediate", "lowest"), 0)
     assert set(plan.legs.tolist()) == {1, 2}
     assert plan.distance_x == pytest.approx(0.09, abs=0.005)
 
@@ -111,6 +118,21 @@ def test_time_budget_mode_plans_every_step():
     assert len(plan.legs) == 6
     assert min(plan.extras["root_visits"]) > 0
     assert_obeys(plan, GaitRules())
+
+
+def test_time_budget_mode_searches_for_its_budget():
+    # depth 10 on a 10-step horizon: over the first 6 steps the tree has >= 5 levels (13^5 nodes),
+    # far more than any machine expands in the budget, so each of those steps runs the whole budget
+    problem, budgets = Problem.make(10), (0.002, 0.02)
+    short, long = (mcts_plan(problem, MCTSConfig(depth=10, time_budget=b), 0) for b in budgets)
+    for plan, budget in zip((short, long), budgets):
+        assert 6 * budget <= plan.search_seconds < problem.steps * budget + 1.0
+        assert_obeys(plan, GaitRules())
+    # the first step starts from a fresh tree: its visits are that step's simulations, which grow
+    # with the budget (in whole chunks of simulations between looks at the clock)
+    first = short.extras["root_visits"][0], long.extras["root_visits"][0]
+    assert first[1] >= 2 * first[0] > 0
+    assert all(v % TIME_BUDGET_CHUNK == 0 for v in first)
 
 
 def test_ctrl_c_keeps_the_steps_taken():
@@ -125,37 +147,43 @@ def test_ctrl_c_keeps_the_steps_taken():
 
 # -- tie-breaking ----------------------------------------------------------------------------------
 
-def _two_child_tree(q_left: float, q_right: float, visits=(3, 3)):
-    """A root with two expanded children (legs 0 and 5) of the given values, as kernel arrays."""
+def _two_child_tree(q_left: float, q_right: float, visits=(3, 3)) -> M.Tree:
+    """A root with two expanded children (legs 0 and 5) of the given values."""
     problem = Problem.make(10)
     s0 = problem.initial_state()
-    node_int, node_val, states, children = M.new_tree(s0, 0, 8, problem.n_cirri, 3, True, -1)
-    children[0, :] = M.ILLEGAL
+    tree = M.new_tree(s0, 0, 8, problem.n_cirri, 3, True, -1)
+    tree.children[0, :] = M.ILLEGAL
     for idx, (leg, q, v) in enumerate(((0, q_left, visits[0]), (5, q_right, visits[1])), start=1):
-        children[0, leg] = idx
-        children[idx, :] = M.ILLEGAL
-        node_int[idx, M.PARENT], node_int[idx, M.ACTION], node_int[idx, M.VISITS] = 0, leg, v
-        node_val[idx, M.REWARD], node_val[idx, M.WSUM], node_val[idx, M.BEST] = 0.0, q * v, q
-    node_int[0, M.VISITS] = sum(visits)
-    return node_int, node_val, children
+        tree.children[0, leg] = idx
+        tree.children[idx, :] = M.ILLEGAL
+        tree.parent[idx], tree.action[idx], tree.visits[idx] = 0, leg, v
+        tree.reward[idx], tree.value_sum[idx], tree.best_return[idx] = 0.0, q * v, q
+    tree.visits[0] = sum(visits)
+    return tree
 
 
-@pytest.mark.parametrize("final_mode", [0, 1, 2])
+def _choose(tree: M.Tree, final_mode: int, rng) -> int:
+    """The root's command by ``final_mode`` (gamma 1)."""
+    return M.choose(tree.visits, tree.reward, tree.value_sum, tree.best_return, tree.children, 0, final_mode, 1.0, rng)
+
+
+@pytest.mark.parametrize("final_mode", [M.FINAL_VISITS, M.FINAL_VALUE, M.FINAL_BEST])
 def test_a_constructed_tie_in_the_final_choice_is_broken_both_ways(final_mode):
-    node_int, node_val, children = _two_child_tree(0.5, 0.5)
-    picks = {M.choose(node_int, node_val, children, 0, final_mode, 1.0, make_rng(s)) for s in range(40)}
+    tree = _two_child_tree(0.5, 0.5)
+    picks = {_choose(tree, final_mode, make_rng(s)) for s in range(40)}
     assert picks == {0, 5}
-    # and a real difference is never overruled by chance
-    node_int, node_val, children = _two_child_tree(0.5, 0.5 + 1e-12)
-    picks = {M.choose(node_int, node_val, children, 0, final_mode if final_mode else 1, 1.0, make_rng(s))
-             for s in range(40)}
+    # and a real difference is never overruled by chance (visits are equal: compare values there)
+    tree = _two_child_tree(0.5, 0.5 + 1e-12)
+    by_value = M.FINAL_VALUE if final_mode == M.FINAL_VISITS else final_mode
+    picks = {_choose(tree, by_value, make_rng(s)) for s in range(40)}
     assert picks == {5}
 
 
 @pytest.mark.parametrize("use_max", [False, True])
 def test_a_constructed_tie_in_selection_is_broken_both_ways(use_max):
-    node_int, node_val, children = _two_child_tree(0.5, 0.5)
-    picks = {M._select(node_int, node_val, children, 0, 1.0, 1.0, use_max, make_rng(s)) for s in range(40)}
+    tree = _two_child_tree(0.5, 0.5)
+    picks = {M.ucb_child(tree.children, tree.visits, tree.reward, tree.value_sum, tree.best_return, 0, 1.0, 1.0,
+                         use_max, make_rng(s)) for s in range(40)}
     assert picks == {1, 2}
 
 
@@ -172,36 +200,33 @@ def test_ties_at_the_root_vary_the_first_command_across_seeds():
 def _searched_tree(sims=300, seed=3, steps=12):
     problem = Problem.make(steps)
     prm, rules = problem.kernel_params(), problem.rules
-    tree = M._Tree(problem, sims + 1, problem.initial_state(), 0, -1)
-    tree.n_nodes = int(M.run_simulations(*tree.arrays, 1, 0, sims, prm, steps, 4, 4.0, 1.0, True, 1, 4,
-                                         rules.min_attached, rules.no_repeat, make_rng(seed)))
-    return problem, tree
+    search = M.SearchTree(problem, sims + 1, problem.initial_state(), 0, -1)
+    search.n_nodes = int(M.simulate(*search.tree, 1, 0, sims, prm, steps, 4, 4.0, 1.0, M.BACKUP_MAX, M.LEAF_COMMITTED,
+                                    4, rules.min_attached, rules.no_repeat, make_rng(seed)))
+    return problem, search
 
 
-def _subtree(arrays, root):
-    """Nodes below ``root`` as {path of legs: (visits, wsum, best, reward, step, state)}."""
-    node_int, node_val, states, children = arrays
+def _subtree(tree: M.Tree, root):
+    """Nodes below ``root`` as {path of legs: (visits, value_sum, best_return, reward, step, state)}."""
     out, stack = {}, [(root, ())]
     while stack:
         node, path = stack.pop()
-        out[path] = (int(node_int[node, M.VISITS]), float(node_val[node, M.WSUM]), float(node_val[node, M.BEST]),
-                     float(node_val[node, M.REWARD]) if path else None, int(node_int[node, M.STEP]),
-                     states[node].copy())
-        for k in range(children.shape[1]):
-            if children[node, k] >= 0:
-                stack.append((int(children[node, k]), path + (k,)))
+        out[path] = (int(tree.visits[node]), float(tree.value_sum[node]), float(tree.best_return[node]),
+                     float(tree.reward[node]) if path else None, int(tree.step[node]), tree.states[node].copy())
+        for k in range(tree.children.shape[1]):
+            if tree.children[node, k] >= 0:
+                stack.append((int(tree.children[node, k]), path + (k,)))
     return out
 
 
 def test_reusing_the_subtree_keeps_exactly_the_statistics_of_a_search_from_that_snapshot():
-    problem, tree = _searched_tree()
-    node_int, node_val, states, children = tree.arrays
-    leg = int(M.choose(node_int, node_val, children, 0, 2, 1.0, make_rng(0)))
-    child = int(children[0, leg])
-    before = _subtree(tree.arrays, child)
-    tree.reroot(child)
-    after = _subtree(tree.arrays, 0)
-    assert tree.n_nodes == len(before) > 10
+    problem, search = _searched_tree()
+    leg = int(_choose(search.tree, M.FINAL_BEST, make_rng(0)))
+    child = int(search.tree.children[0, leg])
+    before = _subtree(search.tree, child)
+    search.reroot(child)
+    after = _subtree(search.tree, 0)
+    assert search.n_nodes == len(before) > 10
     assert before.keys() == after.keys()
     prm = problem.kernel_params()
     snapshot = after[()][5]
@@ -213,17 +238,17 @@ def test_reusing_the_subtree_keeps_exactly_the_statistics_of_a_search_from_that_
         s = snapshot.copy()
         r = None
         for k in path:
-            r = M.step_inplace(s, k, 0.0, prm)
+            r = domain_execute(s, k, 0.0, prm)
         np.testing.assert_array_equal(s, state)
         if path:
             assert r == reward
-    # statistics are self-consistent from the new root: visits add up, BEST is the max backup
+    # statistics are self-consistent from the new root: visits add up, best_return is the max backup
     for path, (visits, wsum, best, reward, step, state) in after.items():
         kids = [after[p] for p in after if len(p) == len(path) + 1 and p[:-1] == path]
         assert visits >= sum(k[0] for k in kids)
         if kids:
             assert best >= max(k[3] + k[2] for k in kids) - 1e-12
-    assert tree.arrays[0][0, M.PARENT] == -1
+    assert search.tree.parent[0] == M.NO_PARENT
 
 
 # -- result files through the CLI -----------------------------------------------------------------------

@@ -1,15 +1,14 @@
 """walker: Larson's finite-state cirrus walker for *Euplotes eurystomus*, and the search for its best gaits.
 
 The model core (this package) is light to import: numba, matplotlib and gymnasium load only when a
-function that needs them is first used.
+function that needs them is first used. ``import walker`` changes nothing outside this package (no
+import hooks); the Gymnasium environment ``walker/Euplotes-v0`` is registered by ``import walker.env``.
 
 >>> import walker
 >>> traj = walker.simulate([12, 3, 2])
 >>> round(traj.distance_x, 6)
 0.05
 """
-
-from walker._envhook import install as _install_env_hook
 
 __version__ = "0.1.0"
 
@@ -32,6 +31,3 @@ def __getattr__(name):
         globals()[name] = value
         return value
     raise AttributeError(f"module 'walker' has no attribute {name!r}")
-
-
-_install_env_hook()

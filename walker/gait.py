@@ -11,14 +11,18 @@ an integer with **leg 1 as the most significant bit**:
 [0, 1, 1, 1, 0, 1, 0, 0, 0, 0, 1, 0, 1, 1]
 
 Transitions and legal-action masks depend only on the bitmask (and, for the no-repeat rule, the
-previous command); they are computed on demand and cached instead of tabulated (2^N x N).
-Legs are 1-based everywhere in this module's public functions.
+previous command); they are computed on demand and cached instead of tabulated (2^N x N). The
+rules themselves are one numba kernel, :func:`walker.physics.legal_actions_into`, which this
+module calls (numba loads on the first mask asked for, not at import). Legs are 1-based
+everywhere in this module's public functions.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from functools import lru_cache
+
+import numpy as np
 
 from walker.errors import WalkerInputError
 
@@ -61,15 +65,27 @@ class GaitRules:
 
     Attributes:
         min_attached: at least this many cirri stay attached after every action (0 = off).
-        no_repeat: the same leg is not commanded twice in a row.
+        no_repeat: the same leg is not commanded twice in a row (for joint commands: a command
+            shares no leg with the previous one).
+        max_legs: at most this many legs per command (joint commands, :mod:`walker.commands`);
+            1 is the study's problem, where every command is one leg. With ``max_legs > 1`` the
+            empty command is legal too, so no state is a dead end.
     """
 
     min_attached: int = 3
     no_repeat: bool = True
+    max_legs: int = 1
 
     def __post_init__(self) -> None:
         if not isinstance(self.min_attached, int) or self.min_attached < 0:
             raise WalkerInputError(f"min_attached must be a non-negative integer, not {self.min_attached!r}")
+        if not isinstance(self.max_legs, int) or self.max_legs < 1:
+            raise WalkerInputError(f"max_legs must be a positive integer, not {self.max_legs!r}")
+
+    @property
+    def joint(self) -> bool:
+        """Whether commands may hold several legs (or none)."""
+        return self.max_legs > 1
 
     def legal_mask(self, gait_state: int, previous_leg: int | None, n_cirri: int) -> tuple[bool, ...]:
         """Legal toggles: entry ``k`` is True when leg ``k + 1`` may be commanded now.
@@ -77,7 +93,7 @@ class GaitRules:
         ``previous_leg`` is the 1-based leg commanded last (``None`` or 0 at the start or after a
         no-op).
         """
-        return _legal_mask(gait_state, previous_leg or 0, n_cirri, self.min_attached, self.no_repeat)
+        return _cached_mask(gait_state, previous_leg or 0, n_cirri, self.min_attached, self.no_repeat)
 
     def is_legal(self, gait_state: int, previous_leg: int | None, leg: int, n_cirri: int) -> bool:
         return self.legal_mask(gait_state, previous_leg, n_cirri)[leg - 1]
@@ -92,11 +108,11 @@ class GaitRules:
 
 
 @lru_cache(maxsize=1 << 16)
-def _legal_mask(gait_state: int, previous_leg: int, n_cirri: int, min_attached: int, no_repeat: bool) -> tuple[bool, ...]:
-    attached = n_attached(gait_state, n_cirri)
-    mask = []
-    for leg in range(1, n_cirri + 1):
-        moving = gait_state & leg_bit(leg, n_cirri)
-        attached_after = attached + 1 if moving else attached - 1
-        mask.append(attached_after >= min_attached and not (no_repeat and leg == previous_leg))
-    return tuple(mask)
+def _cached_mask(gait_state: int, previous_leg: int, n_cirri: int, min_attached: int,
+                 no_repeat: bool) -> tuple[bool, ...]:
+    """:func:`walker.physics.legal_actions_into` for a 1-based ``previous_leg`` (0 = none), as a tuple."""
+    from walker.physics import legal_actions_into  # numba: loaded on first use, not at import
+
+    out = np.zeros(n_cirri, dtype=np.bool_)
+    legal_actions_into(gait_state, n_cirri, previous_leg - 1, min_attached, no_repeat, out)
+    return tuple(out.tolist())

@@ -21,9 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from walker.errors import WalkerInputError
+from walker.layout import MAX_CIRRI, MIN_CIRRI  # the gait state's int64 bitmask holds at most 63 cirri
 
-MIN_CIRRI = 3
-MAX_CIRRI = 63  # the gait state is an integer bitmask; 63 bits keep it inside a signed int64
 DEFAULT_GEOMETRY_NAME = "larson14"
 
 _TOKEN = re.compile(r"\s*(?:(?P<punct>[{}\[\],])|(?P<word>[^\s{}\[\],]+))")

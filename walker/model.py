@@ -12,11 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from walker import physics
+from walker import layout, physics
 from walker.errors import WalkerInputError
 from walker.gait import GaitRules
 from walker.geometry import Geometry, default_geometry
-from walker.params import WalkerParams
+from walker.layout import BASE_X, BASE_Y, CX, CY, HEADER, LAG, MODE, THETA, TIP_X, TIP_Y
+from walker.params import PRM_RULE_ALL, WalkerParams
 
 
 @dataclass(frozen=True)
@@ -53,33 +54,45 @@ def _rng(seed):
     return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
 
+def toggle_uniforms(rng: np.random.Generator, p_switch: float, size=None):
+    """The uniforms that decide whether commanded toggles succeed (``u < p_switch``), drawn from ``rng``.
+
+    ``size=None`` gives one float, an int or shape an array. When every toggle succeeds
+    (``p_switch >= 1``) they are all zero and nothing is drawn, so ``rng`` is left as it was. The
+    one place that draws toggle uniforms: :func:`toggle_draws`, :class:`Walker` and the
+    environment (:mod:`walker.env`) call it.
+    """
+    if p_switch >= 1.0:
+        return 0.0 if size is None else np.zeros(size)
+    return rng.random(size)
+
+
 def toggle_draws(params: WalkerParams, steps: int, seed=None) -> np.ndarray:
-    """The uniforms that decide whether each of ``steps`` commanded toggles succeeds (``u < p_switch``).
+    """The uniforms of ``steps`` commanded toggles from a seed (or ``numpy.random.Generator``).
 
     All zero (and nothing drawn) when ``p_switch = 1``; otherwise the first ``steps`` draws of the
     seed's generator. :func:`simulate` uses exactly these, so a planner that executes its commands
     with them can be replayed by ``simulate(legs, seed=seed)``.
     """
-    return np.zeros(steps) if params.p_switch >= 1.0 else _rng(seed).random(steps)
+    return toggle_uniforms(_rng(seed), params.p_switch, steps)
 
 
 class Walker:
     """One walker: geometry, parameters and a mutable physical state, stepped one command at a time.
 
-    The physical state is a single float64 vector (layout in :mod:`walker.physics`); ``snapshot()``
+    The physical state is a single float64 vector (layout in :mod:`walker.layout`); ``snapshot()``
     copies it and ``restore()`` puts a copy back, so a planner can branch from any point without
     re-simulating from the start.
 
     Args:
         geometry: cirrus layout (default: Larson's 14 cirri).
         params: model parameters (default: the study's).
-        seed: seed or ``numpy.random.Generator`` for failed toggles when ``p_switch < 1``.
+        seed: seed or ``numpy.random.Generator`` for failed toggles when ``p_switch < 1`` (one
+            draw per commanded or uncommanded step, as :func:`toggle_uniforms` gives them).
 
     >>> w = Walker()
-    >>> w.step(12); w.step(3); w.step(2)
-    0.0
-    0.0
-    0.05
+    >>> w.step(12), w.step(3), round(w.step(2), 6)  # a command moves the cell two steps later
+    (0.0, 0.0, 0.05)
     """
 
     def __init__(self, geometry: Geometry | None = None, params: WalkerParams | None = None, seed=None):
@@ -88,9 +101,10 @@ class Walker:
         self.n_cirri = self.geometry.n_cirri
         self.prm = self.params.kernel_vector(self.geometry.span)
         self.rng = _rng(seed)
-        self._initial = physics.initial_state(self.geometry.bases)
+        self._p_switch = self.params.p_switch  # params are frozen; saves a lookup per step
+        self._initial = layout.initial_state(self.geometry.bases)
         self.state = self._initial.copy()
-        self.offsets = physics.offsets(self.n_cirri)
+        self.offsets = layout.offsets(self.n_cirri)
 
     # -- state -----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -107,9 +121,6 @@ class Walker:
         self.state[:] = snapshot
 
     # -- dynamics ----------------------------------------------------------------------------
-    def _draw(self) -> float:
-        return 0.0 if self.params.p_switch >= 1.0 else float(self.rng.random())
-
     def check_leg(self, leg: int) -> None:
         if not 1 <= leg <= self.n_cirri:
             raise WalkerInputError(f"leg {leg} does not exist (legs are 1..{self.n_cirri})")
@@ -118,32 +129,31 @@ class Walker:
         """Command 1-based ``leg`` (``None`` or 0: no command); return the change of the centre's x."""
         if leg:
             self.check_leg(leg)
-        return physics.step_inplace(self.state, (leg or 0) - 1, self._draw(), self.prm)
+        return physics.step_inplace(self.state, (leg or 0) - 1, toggle_uniforms(self.rng, self._p_switch), self.prm)
 
-    def committed_gain(self, horizon: int = 2) -> float:
-        """x-displacement of the next ``min(horizon, 2)`` steps that is fixed whatever is commanded."""
+    def committed_gain(self, horizon: int = LAG) -> float:
+        """x-displacement of the next ``min(horizon, LAG)`` steps that is fixed whatever is commanded."""
         return physics.committed_gain(self.state, self.prm, horizon)
 
     # -- views ---------------------------------------------------------------------------------
     @property
     def x(self) -> float:
-        return float(self.state[physics.CX])
+        return float(self.state[CX])
 
     @property
     def y(self) -> float:
-        return float(self.state[physics.CY])
+        return float(self.state[CY])
 
     @property
     def theta(self) -> float:
-        return float(self.state[physics.THETA])
+        return float(self.state[THETA])
 
-    def _block(self, name: str) -> np.ndarray:
-        o = self.offsets[name]
-        return self.state[o:o + self.n_cirri]
+    def _block(self, which: int) -> np.ndarray:
+        return layout.block(self.state, which, self.n_cirri)
 
     @property
     def modes(self) -> np.ndarray:
-        return self._block("MODE").astype(np.uint8)
+        return self._block(MODE).astype(np.uint8)
 
     @property
     def gait_state(self) -> int:
@@ -151,11 +161,11 @@ class Walker:
 
     @property
     def bases(self) -> np.ndarray:
-        return np.stack([self._block("BASE_X"), self._block("BASE_Y")], axis=1)
+        return np.stack([self._block(BASE_X), self._block(BASE_Y)], axis=1)
 
     @property
     def attachments(self) -> np.ndarray:
-        return np.stack([self._block("TIP_X"), self._block("TIP_Y")], axis=1)
+        return np.stack([self._block(TIP_X), self._block(TIP_Y)], axis=1)
 
     @property
     def stretch(self) -> np.ndarray:
@@ -188,16 +198,16 @@ def simulate(legs, geometry: Geometry | None = None, params: WalkerParams | None
     legs = _check_legs(legs, w.n_cirri)
     T = legs.shape[0]
     us = toggle_draws(w.params, T, w.rng)
-    xyt = np.empty((T + 1, 3))
+    xyt = np.empty((T + 1, HEADER))  # x, y, theta: the state's header
     modes = np.empty((T + 1, w.n_cirri), dtype=np.uint8)
     physics.rollout_inplace(w.state, legs - 1, us, w.prm, xyt, modes)
-    return Trajectory(legs, xyt[:, 0].copy(), xyt[:, 1].copy(), xyt[:, 2].copy(), modes)
+    return Trajectory(legs, xyt[:, CX].copy(), xyt[:, CY].copy(), xyt[:, THETA].copy(), modes)
 
 
 def simulate_states(legs, geometry: Geometry | None = None, params: WalkerParams | None = None, seed=None) -> np.ndarray:
     """Like :func:`simulate`, but return the full physical state after every step: (T+1, S) float64.
 
-    Row t is the state vector (layout in :mod:`walker.physics`) after step t; renderers use it to
+    Row t is the state vector (layout in :mod:`walker.layout`) after step t; renderers use it to
     draw bases, attachment points and tethers.
     """
     w = Walker(geometry, params, seed)
@@ -241,11 +251,11 @@ def noisy_walk(steps: int, runs: int = 1, geometry: Geometry | None = None, para
     geometry = geometry or default_geometry()
     params = params or WalkerParams()
     prm = params.kernel_vector(geometry.span)
-    prm[physics.PRM_RULE_ALL] = 1.0
+    prm[PRM_RULE_ALL] = 1.0
     rng = _rng(seed)
     out = []
     for _ in range(runs):
-        s = physics.initial_state(geometry.bases)
+        s = layout.initial_state(geometry.bases)
         xy = np.empty((steps + 1, 2))
         sp, pu, mm, sd = physics.noisy_walk(s, rng.random((steps, geometry.n_cirri)), prm, xy)
         out.append(NoisyRun(float(xy[-1, 0] - xy[0, 0]), float(xy[-1, 1] - xy[0, 1]), int(sp), int(pu),

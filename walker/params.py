@@ -64,6 +64,25 @@ class WalkerParams:
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise WalkerInputError(f"{name} is a probability and must lie in [0, 1], not {getattr(self, name)}")
 
+    def stability_ratio(self, n_cirri: int) -> float:
+        """``n_cirri * spring_constant / eta``: the explicit step is stable below 2.
+
+        With all ``n`` cirri attached and stretched alike, one step shrinks their common stretch by
+        the factor ``1 - n k / eta``; at 2 or more it overshoots (the stretch grows and changes sign
+        every step) and the cell flies off. (Rotation is safer: ``eta_rot = eta D^2 / 2`` gives a
+        ratio at most half this one.)
+        """
+        return n_cirri * self.spring_constant / self.eta
+
+    def instability(self, n_cirri: int) -> str | None:
+        """Why this parameter set is numerically unstable for ``n_cirri`` cirri, or ``None``."""
+        ratio = self.stability_ratio(n_cirri)
+        if ratio < 2.0:
+            return None
+        return (f"N·k/eta = {n_cirri}·{self.spring_constant:g}/{self.eta:g} = {ratio:.3g} >= 2: the explicit "
+                "step overshoots once many cirri are attached and the cell flies off; lower "
+                "--spring-constant or raise --eta")
+
     def eta_rot(self, span: float) -> float:
         """Rotational friction ``0.5 * eta * D**2`` for a layout of span ``D``."""
         return 0.5 * self.eta * span**2

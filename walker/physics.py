@@ -3,20 +3,12 @@
 Physical state
 --------------
 The whole physical state of an N-cirrus walker is one contiguous float64 vector of length
-``walker.layout.state_size(N) = 3 + 7 N`` (a snapshot is ``state.copy()``; a batch is a ``(B, 3 + 7 N)`` array):
-
-=========================  =====================================================
-slice                      content
-=========================  =====================================================
-``[0], [1]``               cell centre ``c`` (x, y)
-``[2]``                    heading ``theta``
-``BX + i``, ``BY + i``     base ``b_i`` of cirrus i (world frame)
-``PX + i``, ``PY + i``     attachment point ``p_i`` (equals ``b_i`` while moving)
-``FX + i``, ``FY + i``     force ``f_i`` left by the previous step
-``MODE + i``               mode ``m_i``: 0.0 attached, 1.0 free/moving
-=========================  =====================================================
-
-with ``BX = 3, BY = 3 + N, PX = 3 + 2N, PY = 3 + 3N, FX = 3 + 4N, FY = 3 + 5N, MODE = 3 + 6N``.
+``walker.layout.state_size(N)`` (a snapshot is ``state.copy()``; a batch is a ``(B, S)`` array).
+:mod:`walker.layout` names its parts: ``CX, CY`` (cell centre ``c``), ``THETA`` (heading), then
+one block of N values per quantity, cirrus i at ``HEADER + block * N + i``: ``BASE_X, BASE_Y``
+(base ``b_i``), ``TIP_X, TIP_Y`` (attachment point ``p_i``, equal to ``b_i`` while moving),
+``FORCE_X, FORCE_Y`` (force ``f_i`` left by the previous step) and ``MODE`` (0.0 attached,
+1.0 free/moving).
 
 One step (``step_inplace``), in SPEC's order of operations:
 
@@ -26,13 +18,16 @@ One step (``step_inplace``), in SPEC's order of operations:
    bases, and the attachment points of moving cirri, about the new ``c``.
 4. new forces: attached ``f_i = k (p_i - b_i)``; moving ``f_i = F_c (cos theta, sin theta)``.
 5. command (``leg`` >= 0, 0-based) succeeds when ``u < p_switch``: ``p_a = b_a``, ``m_a`` flips.
-   Its force is *not* recomputed: a command moves the cell only two steps later.
+   Its force is *not* recomputed: a command moves the cell only ``LAG = 2`` steps later.
 6. stretch release: rule ``commanded`` tests cirrus ``a``, rule ``all`` every attached cirrus in
    index order; a cirrus stretched beyond ``detachment_length`` lets go (``p_i = b_i``).
 
 The noisy walker replaces step 5 by spontaneous switching of every cirrus (P10, P01).
-Random draws enter as uniforms in [0, 1) computed by the caller, so every kernel is a pure
-function of its arguments and results are reproducible from a seed.
+Random draws enter as uniforms in [0, 1) computed by the caller (``walker.model.toggle_draws``),
+so every kernel is a pure function of its arguments and results are reproducible from a seed.
+
+The gait rules (``legal_actions_into``) are here too: the one implementation that planners, the
+environment's action mask and :class:`walker.gait.GaitRules` all call.
 """
 
 from __future__ import annotations
@@ -42,18 +37,21 @@ import math
 import numpy as np
 from numba import njit
 
+from walker import layout
+from walker.layout import (BASE_X, BASE_Y, CX, CY, FORCE_X, FORCE_Y, HEADER, LAG, MODE, THETA, TIP_X, TIP_Y,
+                           initial_state, offsets)
 from walker.params import (PRM_DETACH, PRM_ETA, PRM_ETA_ROT, PRM_FORCE, PRM_P01, PRM_P10, PRM_P_SWITCH,
                            PRM_RULE_ALL, PRM_SPRING)
+
+__all__ = ["CX", "CY", "THETA", "HEADER", "NO_LEG", "initial_state", "offsets", "n_cirri_of", "step_inplace",
+           "step_batch", "step_command_inplace", "rollout_inplace", "committed_gain", "noisy_walk", "attached_count", "gait_state_of",
+           "legal_actions_into", "popcount", "command_legal", "legal_into", "breaks_rules_after_step"]
 
 TWO_PI = 2.0 * math.pi
 NO_LEG = -1  # "no command" for the 0-based kernels
 
-from walker.layout import CX, CY, HEADER, THETA, initial_state, offsets  # noqa: F401  (re-exported)
-
-
-@njit(cache=True, inline="always")
-def n_cirri_of(size: int) -> int:
-    return (size - HEADER) // 7
+# walker.layout's own function, compiled: the same arithmetic in Python and in the kernels
+n_cirri_of = njit(cache=True, inline="always")(layout.n_cirri_of)
 
 
 @njit(cache=True, inline="always")
@@ -64,7 +62,8 @@ def _move(s, n, prm):
     its own new base and attachment point and on the new heading, so the arithmetic (and every
     bit of the result) is that of the four steps done one after the other.
     """
-    bx, by, px, py, fx, fy, md = 3, 3 + n, 3 + 2 * n, 3 + 3 * n, 3 + 4 * n, 3 + 5 * n, 3 + 6 * n
+    bx, by, px, py = HEADER + BASE_X * n, HEADER + BASE_Y * n, HEADER + TIP_X * n, HEADER + TIP_Y * n
+    fx, fy, md = HEADER + FORCE_X * n, HEADER + FORCE_Y * n, HEADER + MODE * n
     cx = s[CX]
     cy = s[CY]
     sfx = 0.0
@@ -117,16 +116,16 @@ def _move(s, n, prm):
 @njit(cache=True, inline="always")
 def _switch(s, n, i):
     """Toggle cirrus i: the attachment point resets to the base and the mode flips."""
-    s[3 + 2 * n + i] = s[3 + i]
-    s[3 + 3 * n + i] = s[3 + n + i]
-    s[3 + 6 * n + i] = 1.0 - s[3 + 6 * n + i]
+    s[HEADER + TIP_X * n + i] = s[HEADER + BASE_X * n + i]
+    s[HEADER + TIP_Y * n + i] = s[HEADER + BASE_Y * n + i]
+    s[HEADER + MODE * n + i] = 1.0 - s[HEADER + MODE * n + i]
 
 
 @njit(cache=True, inline="always")
 def _overstretched(s, n, i, limit):
-    ex = s[3 + i] - s[3 + 2 * n + i]
-    ey = s[3 + n + i] - s[3 + 3 * n + i]
-    return s[3 + 6 * n + i] == 0.0 and math.sqrt(ex * ex + ey * ey) > limit
+    ex = s[HEADER + BASE_X * n + i] - s[HEADER + TIP_X * n + i]
+    ey = s[HEADER + BASE_Y * n + i] - s[HEADER + TIP_Y * n + i]
+    return s[HEADER + MODE * n + i] == 0.0 and math.sqrt(ex * ex + ey * ey) > limit
 
 
 @njit(cache=True, inline="always")
@@ -160,6 +159,30 @@ def step_inplace(s, leg, u, prm):
 
 
 @njit(cache=True)
+def step_command_inplace(s, command, us, prm):
+    """One step with a *joint* command (``walker.commands``): ``command`` is an N-bit mask (leg 1 the
+    most significant bit, 0 = none); every commanded cirrus toggles, in leg order, when its own
+    uniform (``us[j]`` for the j-th commanded leg) is below ``p_switch``; rule ``commanded`` then
+    tests every commanded cirrus. A one-leg command gives exactly :func:`step_inplace`."""
+    n = n_cirri_of(s.shape[0])
+    x0 = s[CX]
+    _move(s, n, prm)
+    j = 0
+    for i in range(n):  # step 5, leg order
+        if (command >> (n - 1 - i)) & 1:
+            if us[j] < prm[PRM_P_SWITCH]:
+                _switch(s, n, i)
+            j += 1
+    if prm[PRM_RULE_ALL] != 0.0:
+        _release_all(s, n, prm[PRM_DETACH])
+    else:
+        for i in range(n):  # step 6, rule commanded: every commanded cirrus
+            if (command >> (n - 1 - i)) & 1 and _overstretched(s, n, i, prm[PRM_DETACH]):
+                _switch(s, n, i)
+    return s[CX] - x0
+
+
+@njit(cache=True)
 def step_batch(states, legs, us, prm, rewards):
     """Step B states in place: ``states`` (B, S), ``legs`` (B,) int (0-based, -1 none), ``us`` (B,).
 
@@ -178,30 +201,30 @@ def rollout_inplace(s, legs, us, prm, out_xytheta, out_modes):
     ``out_xytheta`` is (T+1, 3) and ``out_modes`` (T+1, N) uint8; row 0 is the start state.
     """
     n = n_cirri_of(s.shape[0])
-    md = 3 + 6 * n
+    md = HEADER + MODE * n
     T = legs.shape[0]
     for t in range(T + 1):
         if t > 0:
             step_inplace(s, legs[t - 1], us[t - 1], prm)
-        out_xytheta[t, 0] = s[CX]
-        out_xytheta[t, 1] = s[CY]
-        out_xytheta[t, 2] = s[THETA]
+        out_xytheta[t, CX] = s[CX]  # the columns are the state's header: x, y, theta
+        out_xytheta[t, CY] = s[CY]
+        out_xytheta[t, THETA] = s[THETA]
         for i in range(n):
             out_modes[t, i] = np.uint8(s[md + i])
 
 
 @njit(cache=True)
 def committed_gain(s, prm, horizon):
-    """The x-displacement of the next ``min(horizon, 2)`` steps, which no future command can change.
+    """The x-displacement of the next ``min(horizon, LAG)`` steps, which no future command can change.
 
-    A command acts on the forces only two steps later, so the next two displacements are already
-    fixed by the state: this is what a depth-limited search may add at its leaves exactly.
+    A command moves the cell only ``LAG = 2`` steps later, so the next ``LAG`` displacements are
+    already fixed by the state: this is what a depth-limited search may add at its leaves exactly.
     """
     if horizon <= 0:
         return 0.0
     t = s.copy()
     gain = step_inplace(t, NO_LEG, 0.0, prm)
-    if horizon >= 2:
+    for _ in range(1, min(horizon, LAG)):
         gain += step_inplace(t, NO_LEG, 0.0, prm)
     return gain
 
@@ -217,7 +240,7 @@ def noisy_walk(s, uniforms, prm, out_xy):
     before each step (the first included).
     """
     n = n_cirri_of(s.shape[0])
-    md = 3 + 6 * n
+    md = HEADER + MODE * n
     T = uniforms.shape[0]
     p10 = prm[PRM_P10]
     p01 = prm[PRM_P01]
@@ -244,30 +267,15 @@ def noisy_walk(s, uniforms, prm, out_xy):
     return spontaneous, pulled, moving_sum / max(T, 1), travelled
 
 
+# -- gait states and gait rules -------------------------------------------------------------------
+
 @njit(cache=True, inline="always")
 def attached_count(s, n):
-    md = 3 + 6 * n
+    """Number of attached cirri (mode 0) of state vector ``s``."""
+    md = HEADER + MODE * n
     count = 0
     for i in range(n):
         if s[md + i] == 0.0:
-            count += 1
-    return count
-
-
-@njit(cache=True, inline="always")
-def legal_into(s, n, previous_leg, min_attached, no_repeat, out):
-    """Gait-rule mask for state ``s`` into ``out`` (N,) bool; returns the number of legal legs.
-
-    ``previous_leg`` is 0-based (-1 none). Same rules as ``walker.gait.GaitRules.legal_mask``.
-    """
-    md = 3 + 6 * n
-    attached = attached_count(s, n)
-    count = 0
-    for i in range(n):
-        after = attached + 1 if s[md + i] != 0.0 else attached - 1
-        ok = after >= min_attached and not (no_repeat and i == previous_leg)
-        out[i] = ok
-        if ok:
             count += 1
     return count
 
@@ -276,8 +284,80 @@ def legal_into(s, n, previous_leg, min_attached, no_repeat, out):
 def gait_state_of(s):
     """The gait-state bitmask (leg 1 = most significant bit) of a state vector."""
     n = n_cirri_of(s.shape[0])
-    md = 3 + 6 * n
+    md = HEADER + MODE * n
     g = 0
     for i in range(n):
         g = (g << 1) | (1 if s[md + i] != 0.0 else 0)
     return g
+
+
+@njit(cache=True, inline="always")
+def legal_actions_into(gait_state, n, previous_leg, min_attached, no_repeat, out):
+    """The gait rules: which toggles may be commanded in ``gait_state``, into ``out`` (N,) bool.
+
+    Cirrus i (0-based, bit ``n - 1 - i`` of the bitmask) is legal unless toggling it would leave
+    fewer than ``min_attached`` cirri attached, or it is ``previous_leg`` (0-based, -1 none) while
+    ``no_repeat`` holds. Returns the number of legal toggles. The rules judge the command as
+    commanded: the attached count after a *successful* toggle, before the step is taken.
+
+    This is the only implementation of the rules: :func:`legal_into` (state vectors, used by the
+    planners and the environment's mask) and :meth:`walker.gait.GaitRules.legal_mask` (Python)
+    both call it. The environment's *penalty* is another rule on purpose: see
+    :func:`breaks_rules_after_step`.
+    """
+    attached = n - popcount(gait_state)
+    count = 0
+    for i in range(n):
+        after = attached + 1 if (gait_state >> (n - 1 - i)) & 1 else attached - 1
+        ok = after >= min_attached and not (no_repeat and i == previous_leg)
+        out[i] = ok
+        if ok:
+            count += 1
+    return count
+
+
+@njit(cache=True, inline="always")
+def popcount(bits):
+    """Number of set bits of a non-negative int64 (clear the lowest set bit until none is left)."""
+    count = 0
+    while bits != 0:
+        bits &= bits - 1
+        count += 1
+    return count
+
+
+@njit(cache=True, inline="always")
+def command_legal(gait_state, n, command, previous_command, min_attached, no_repeat, max_legs):
+    """The generalised gait rules for a *joint* command (bitmasks, ``walker.commands``): at most
+    ``max_legs`` legs, the empty command only when ``max_legs > 1``, no leg shared with
+    ``previous_command`` under ``no_repeat``, and at least ``min_attached`` cirri attached after a
+    successful command (gait state ``gait_state ^ command``). For one-leg commands and
+    ``max_legs = 1`` it agrees with :func:`legal_actions_into` (a property test checks it)."""
+    size = popcount(command)
+    if size > max_legs or (size == 0 and max_legs <= 1):
+        return False
+    if no_repeat and (command & previous_command) != 0:
+        return False
+    return n - popcount(gait_state ^ command) >= min_attached
+
+
+@njit(cache=True, inline="always")
+def legal_into(s, n, previous_leg, min_attached, no_repeat, out):
+    """:func:`legal_actions_into` for the gait state of state vector ``s``; returns the count."""
+    return legal_actions_into(gait_state_of(s), n, previous_leg, min_attached, no_repeat, out)
+
+
+@njit(cache=True, inline="always")
+def breaks_rules_after_step(s, n, leg, previous_leg, min_attached, no_repeat):
+    """The environment's penalty rule (``penalty > 0``), judged on ``s`` *after* the step.
+
+    True when fewer than ``min_attached`` cirri are attached now, or when 0-based ``leg`` (-1: no
+    command) repeats ``previous_leg`` while ``no_repeat`` holds. It differs from the mask of
+    :func:`legal_actions_into` on purpose (it is the study's DQN reward): it charges the state the
+    step ended in, so a failed toggle (``p_switch < 1``) or a stretch release counts as it
+    happened, and it keeps charging every step while too few cirri stay attached, whatever was
+    commanded.
+    """
+    if attached_count(s, n) < min_attached:
+        return True
+    return no_repeat and leg >= 0 and leg == previous_leg

@@ -23,15 +23,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-from gait_search.cli import sim as _sim  # noqa: E402,F401  (registers commands)
-from gait_search.cli import search as _search  # noqa: E402,F401
-
-for _optional in ("gait_search.cli.render", "gait_search.cli.learn", "gait_search.cli.research"):
-    try:
-        __import__(_optional)
-    except ModuleNotFoundError as _exc:  # a module of this package not written yet
-        if _exc.name != _optional:
-            raise
+# Importing a command module registers its commands; a missing one is an error, not a smaller CLI.
+from gait_search.cli import sim, search, render, learn, research  # noqa: E402,F401
 
 
 def fail(message: str, code: int = 2) -> "typer.Exit":
@@ -40,11 +33,53 @@ def fail(message: str, code: int = 2) -> "typer.Exit":
     return typer.Exit(code)
 
 
+class _Interrupted(Exception):
+    """Ctrl-C that a command did not handle itself (typer would turn it into a silent exit 130)."""
+
+
+def _report_interrupts(command) -> None:
+    """Wrap every command's callback so an unhandled Ctrl-C reaches :func:`main` as ``_Interrupted``."""
+    import functools
+
+    for sub in getattr(command, "commands", {}).values():
+        callback = sub.callback
+        if callback is None or getattr(callback, "_reports_interrupts", False):
+            continue
+
+        @functools.wraps(callback)
+        def wrapped(*args, _callback=callback, **kwargs):
+            try:
+                return _callback(*args, **kwargs)
+            except KeyboardInterrupt:
+                raise _Interrupted() from None
+
+        wrapped._reports_interrupts = True
+        sub.callback = wrapped
+
+
+def _hide_flag_metavars() -> None:
+    """typer's rich help prints a value type (``<bool>``) beside flags, which take no value (its
+    plain help does not: ``TyperOption.get_help_record`` skips flags); show none there too."""
+    from typer.core import TyperOption
+
+    if getattr(TyperOption.display_type_rich, "_hides_flags", False):
+        return
+    shown = TyperOption.display_type_rich
+
+    def display_type_rich(self, ctx):
+        return None if self.is_flag else shown(self, ctx)
+
+    display_type_rich._hides_flags = True
+    TyperOption.display_type_rich = display_type_rich
+
+
 def main(argv=None) -> int:
     """Console entry point: run the app with one-line errors and exit status 2 for bad input."""
     from walker.errors import WalkerInputError
 
+    _hide_flag_metavars()
     command = typer.main.get_command(app)
+    _report_interrupts(command)
     try:
         rv = command.main(args=argv, prog_name="walker", standalone_mode=False)
     except _clickexc.NoArgsIsHelpError:  # "walker" alone: typer has printed the help
@@ -61,8 +96,9 @@ def main(argv=None) -> int:
     except WalkerInputError as exc:
         print(f"walker: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("walker: interrupted", file=sys.stderr)
+    except (KeyboardInterrupt, _Interrupted):
+        # every file is written whole or not at all (walker.io), so what exists is complete
+        print("walker: interrupted: the files already complete were kept, none is half-written", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0

@@ -25,8 +25,27 @@ class OutputFormat(str, Enum):
 
 
 def choice_enum(name: str, values) -> type[Enum]:
-    """A str Enum of ``values`` for a typer option (typer shows and checks the choices)."""
+    """A str Enum of ``values`` for a typer option; give the option ``**choice_of(enum, what)``."""
     return Enum(name, {v: v for v in values}, type=str)
+
+
+def choice_of(enum: type[Enum], what: str) -> dict:
+    """``typer.Option`` arguments that check a choice ourselves: typer's own check words it in
+    pydantic's terms ("Value error, ...") and suggests nothing; ours says "did you mean ...?"."""
+    values = [e.value for e in enum]
+
+    def parse(text):
+        from gait_search.settings import check_choice
+
+        if isinstance(text, enum):
+            return text
+        try:
+            check_choice(text, values, what)
+        except Exception as exc:  # WalkerInputError -> typer's one-line usage error
+            raise typer.BadParameter(str(exc)) from None
+        return enum(text)
+
+    return {"parser": parse, "metavar": "|".join(values)}
 
 
 def _option_group(options: dict[str, tuple], provides: tuple[str, ...], build: Callable[[dict], dict]):
@@ -68,7 +87,8 @@ _PHYSICS = {
     "detachment_length": (Annotated[Optional[float], typer.Option(
         help="Stretch beyond which an attached cirrus lets go \\[default: 0.5].", rich_help_panel="Model")], None),
     "detachment": (Annotated[DetachmentRule, typer.Option(
-        help="Stretch-release rule: only the commanded cirrus, or all.", rich_help_panel="Model")],
+        help="Stretch-release rule: only the commanded cirrus, or all.", rich_help_panel="Model",
+        **choice_of(DetachmentRule, "the detachment rule"))],
         DetachmentRule.commanded),
     "p_switch": (Annotated[float, typer.Option(help="Probability that a commanded toggle succeeds.",
                                                rich_help_panel="Model")], 1.0),
@@ -76,22 +96,29 @@ _PHYSICS = {
 
 
 def build_model(values: dict) -> dict:
+    import sys
+
     from walker.geometry import load_geometry
     from walker.params import WalkerParams
 
     geometry = load_geometry(values.pop("geometry_file"))
-    detachment = values.pop("detachment")
+    detachment = values.pop("detachment", DetachmentRule.commanded)
     given = {k: v for k, v in values.items() if v is not None}
     params = WalkerParams(detachment=getattr(detachment, "value", detachment), **given)
+    # a warning, not a refusal: a gait that never attaches all cirri at once may still be sound
+    why = params.instability(geometry.n_cirri)
+    if why:
+        print(f"walker: warning: unstable parameters: {why}", file=sys.stderr)
     return {"geometry": geometry, "params": params}
 
 
-def physics_options(func=None, *, extra: dict | None = None):
+def physics_options(func=None, *, extra: dict | None = None, without: tuple[str, ...] = ()):
     """Add ``--geometry`` and the physics options; the command receives ``geometry`` and ``params``.
 
-    ``extra`` adds more ``WalkerParams`` fields as options (e.g. the noisy walker's P10/P01).
+    ``extra`` adds more ``WalkerParams`` fields as options (e.g. the noisy walker's P10/P01);
+    ``without`` leaves some out (the noisy walker has no ``detachment``: its rule is always ``all``).
     """
-    options = dict(_PHYSICS, **(extra or {}))
+    options = {k: v for k, v in dict(_PHYSICS, **(extra or {})).items() if k not in without}
     deco = _option_group(options, ("geometry", "params"), build_model)
     return deco(func) if func is not None else deco
 
@@ -119,10 +146,16 @@ rules_options = _option_group(_RULES, ("rules",), build_rules)
 
 
 def parse_int_list(text: str, what: str) -> list[int]:
-    """``"12,3, 2 14"`` -> ``[12, 3, 2, 14]`` (commas or whitespace)."""
+    """``"12,3, 2 14"`` -> ``[12, 3, 2, 14]`` (commas or whitespace; a trailing comma is allowed).
+    An empty field before another comma (``12,,3``, ``,12``) is refused: it is a typo, not a leg."""
     from walker.errors import WalkerInputError
 
-    parts = [p for p in text.replace(",", " ").split() if p]
+    fields = text.split(",")
+    empty = [i + 1 for i, field in enumerate(fields[:-1]) if not field.strip()]
+    if empty:
+        raise WalkerInputError(f"{what}: comma-separated field {empty[0]} of {len(fields)} is empty "
+                               "(a doubled or stray comma?)")
+    parts = text.replace(",", " ").split()
     values = []
     for p in parts:
         try:
@@ -130,6 +163,11 @@ def parse_int_list(text: str, what: str) -> list[int]:
         except ValueError:
             raise WalkerInputError(f"{what}: {p!r} is not an integer") from None
     return values
+
+
+def format_seconds(seconds: float) -> str:
+    """A measured time for people: ``0.28 ms`` below a second, ``1.52 s`` above."""
+    return f"{seconds * 1e3:.2f} ms" if seconds < 1.0 else f"{seconds:.2f} s"
 
 
 class RunOptions:
@@ -171,3 +209,36 @@ run_options = _option_group(_RUN, ("run",), build_run)
 def planner_command(func):
     """All option groups of a planner command: run, model, gait rules."""
     return run_options(physics_options(rules_options(func)))
+
+
+def settings_options(config: type, panel: str = "Planner"):
+    """Option group generated from a settings dataclass: one option per field, with the field's help
+    text and default (``--name/--no-name`` for booleans, a choice for text fields with choices);
+    the command receives ``settings``, an instance of ``config`` (validated by it)."""
+    import dataclasses
+
+    from gait_search.settings import type_of
+
+    options = {}
+    enums = {}
+    for f in dataclasses.fields(config):
+        kind = type_of(config, f.name)
+        flag = f.metadata.get("flag") or "--" + f.name.replace("_", "-")
+        choices = f.metadata.get("choices")
+        default = f.default
+        if kind is bool:
+            decls = (f"{flag}/--no-{flag[2:]}",)
+        else:
+            decls = (flag,)
+        if choices:
+            kind = enums[f.name] = choice_enum(f.name.title().replace("_", ""), choices)
+            default = kind(default)
+        checked = choice_of(kind, f.name.replace("_", " ")) if choices else {}
+        options[f.name] = (Annotated[kind, typer.Option(*decls, help=f.metadata.get("help", ""),
+                                                        rich_help_panel=panel, **checked)], default)
+
+    def build(values: dict) -> dict:
+        plain = {k: getattr(v, "value", v) if k in enums else v for k, v in values.items()}
+        return {"settings": config(**plain)}
+
+    return _option_group(options, ("settings",), build)

@@ -1,8 +1,12 @@
 """Learning commands: ``walker train-dqn`` and ``walker play-dqn``.
 
-Torch and the trainer load inside the commands only, so ``walker --help`` stays fast and torch-free.
+The options of ``train-dqn`` are the fields of :class:`gait_search.dqn.DQNConfig`: their defaults
+and help text come from there, and so does their validation (building the config checks it).
+Torch and the trainer load inside the commands only (``gait_search.dqn.config`` is torch-free), so
+``walker --help`` stays fast and torch-free.
 """
 
+import sys
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -11,9 +15,17 @@ import typer
 from gait_search.cli import app
 from gait_search.cli.common import physics_options, rules_options
 from gait_search.cli.search import summary, write_plan_folder
+from gait_search.dqn.config import DQNConfig, option
+from gait_search.settings import help_of
 
 _L = "Learning"
 _R = "Run"
+_DEFAULT = DQNConfig()
+
+
+def _setting(name: str, panel: str = _L, *decls: str, note: str = ""):
+    """The typer option of DQN setting ``name`` (its help text from :class:`DQNConfig`)."""
+    return typer.Option(*(decls or (option(name),)), help=help_of(DQNConfig, name) + note, rich_help_panel=panel)
 
 
 def _check(cond: bool, message: str) -> None:
@@ -26,9 +38,35 @@ def _check(cond: bool, message: str) -> None:
 def _hidden(text: str) -> tuple[int, ...]:
     from gait_search.cli.common import parse_int_list
 
-    sizes = parse_int_list(text, "--hidden")
-    _check(len(sizes) > 0 and all(s >= 1 for s in sizes), f"--hidden must list positive layer sizes, not {text!r}")
-    return tuple(sizes)
+    return tuple(parse_int_list(text, "--hidden"))  # DQNConfig checks the sizes
+
+
+def _tensorboard_dir(path: Path) -> Path:
+    """``--tensorboard DIR`` checked before anything is written: tensorboard installed, DIR not a file."""
+    import importlib.util
+
+    _check(importlib.util.find_spec("tensorboard") is not None,
+           "--tensorboard needs the tensorboard package (pip install tensorboard, or the walker[learn] extra)")
+    _check(not path.exists() or path.is_dir(), f"--tensorboard {path}: is a file, not a folder")
+    return path
+
+
+# the numba kernels every training step runs; with no machine code cached for them the first
+# reset compiles them all (10-15 s), which the user is told about once
+_ENV_KERNELS = ("step_rows", "observe_rows", "observe_into", "mask_into")
+
+
+def _kernels_cold() -> bool:
+    """True when numba's cache holds no valid machine code for the env kernels (one small index
+    file read per kernel: the warm path stays fast)."""
+    import pickle
+
+    from walker.env import kernels
+
+    try:
+        return any(not getattr(kernels, name)._cache._cache_file._load_index() for name in _ENV_KERNELS)
+    except (AttributeError, OSError, EOFError, pickle.UnpicklingError):  # numba's cache internals changed or
+        return False  # the index is unreadable: say nothing rather than guess
 
 
 def _write_rollout(model, out: Path, steps: int, seed, animation: bool, fps: int):
@@ -43,10 +81,10 @@ def _write_rollout(model, out: Path, steps: int, seed, animation: bool, fps: int
 @app.command("train-dqn")
 @physics_options
 @rules_options
-def train_dqn(
-    episodes: Annotated[Optional[int], typer.Option(
-        help="Training episodes (default 500; with --resume: the checkpoint's).", rich_help_panel=_R)] = None,
-    max_steps: Annotated[int, typer.Option(help="Steps per training episode.", rich_help_panel=_R)] = 200,
+def train_dqn_command(
+    episodes: Annotated[Optional[int], _setting(
+        "episodes", _R, note=f" \\[default: {_DEFAULT.episodes}; with --resume: the checkpoint's]")] = None,
+    max_steps: Annotated[int, _setting("max_steps", _R)] = _DEFAULT.max_steps,
     seed: Annotated[int, typer.Option(help="Seed of torch, the envs, exploration and replay (same seed, same "
                                            "model and files).", rich_help_panel=_R)] = 0,
     out: Annotated[Optional[Path], typer.Option(
@@ -58,44 +96,39 @@ def train_dqn(
         rich_help_panel=_R)] = None,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Allow --out to hold a previous run.",
                                             rich_help_panel=_R)] = False,
-    eval_every: Annotated[int, typer.Option(help="Greedy evaluation every this many episodes.",
-                                            rich_help_panel=_R)] = 10,
-    eval_steps: Annotated[int, typer.Option(help="Steps of the greedy evaluation and of the final rollout.",
-                                            rich_help_panel=_R)] = 100,
-    checkpoint_every: Annotated[int, typer.Option(help="Checkpoint every this many episodes (and on Ctrl-C).",
-                                                  rich_help_panel=_R)] = 50,
+    eval_every: Annotated[int, _setting("eval_every", _R)] = _DEFAULT.eval_every,
+    eval_steps: Annotated[int, _setting("eval_steps", _R)] = _DEFAULT.eval_steps,
+    checkpoint_every: Annotated[int, _setting("checkpoint_every", _R)] = _DEFAULT.checkpoint_every,
     no_animation: Annotated[bool, typer.Option("--no-animation", help="Skip animation.gif.",
                                                rich_help_panel=_R)] = False,
     fps: Annotated[int, typer.Option(help="Animation frames per second.", rich_help_panel=_R)] = 10,
-    hidden: Annotated[str, typer.Option(help="Hidden layer sizes (ReLU).", rich_help_panel=_L)] = "128,128",
-    gamma: Annotated[float, typer.Option(help="Discount.", rich_help_panel=_L)] = 0.7,
-    lr: Annotated[float, typer.Option("--lr", help="Adam learning rate.", rich_help_panel=_L)] = 1e-3,
-    batch_size: Annotated[int, typer.Option(help="Transitions per gradient step.", rich_help_panel=_L)] = 64,
-    buffer_size: Annotated[int, typer.Option(help="Replay buffer capacity.", rich_help_panel=_L)] = 50_000,
-    learning_starts: Annotated[int, typer.Option(help="Transitions stored before learning starts.",
-                                                 rich_help_panel=_L)] = 1_000,
-    train_every: Annotated[int, typer.Option(help="Environment steps per gradient step.", rich_help_panel=_L)] = 8,
-    target_update: Annotated[int, typer.Option(help="Gradient steps between target-network copies.",
-                                               rich_help_panel=_L)] = 250,
-    double: Annotated[bool, typer.Option("--double/--no-double", help="Double DQN targets.",
-                                         rich_help_panel=_L)] = True,
-    reward_scale: Annotated[float, typer.Option(help="Reward multiplier for learning (reports stay raw).",
-                                                rich_help_panel=_L)] = 10.0,
-    epsilon_start: Annotated[float, typer.Option(help="Initial epsilon.", rich_help_panel=_L)] = 1.0,
-    epsilon_end: Annotated[float, typer.Option(help="Final epsilon.", rich_help_panel=_L)] = 0.05,
-    epsilon_decay_episodes: Annotated[Optional[int], typer.Option(
-        help="Episodes of the linear epsilon decay (default: all).", rich_help_panel=_L)] = None,
-    n_envs: Annotated[int, typer.Option(help="Walkers stepped together (batched env).", rich_help_panel=_L)] = 8,
-    random_start: Annotated[float, typer.Option(help="Fraction of episodes from random modes.",
-                                                rich_help_panel=_L)] = 0.5,
-    random_heading: Annotated[float, typer.Option(help="Random episodes start at a heading in [-a, a] (rad).",
-                                                  rich_help_panel=_L)] = 0.0,
-    noop: Annotated[bool, typer.Option("--noop/--no-noop", help="Add the no-op action.", rich_help_panel=_L)] = False,
-    masked: Annotated[bool, typer.Option("--masked/--unmasked", help="Gait rules as an action mask; --unmasked "
-                                         "trains the study's way, with --penalty.", rich_help_panel=_L)] = True,
-    penalty: Annotated[float, typer.Option(help="Penalty of a rule-breaking step when --unmasked (study: 5).",
-                                           rich_help_panel=_L)] = 5.0,
-    threads: Annotated[int, typer.Option(help="Torch CPU threads.", rich_help_panel=_L)] = 1,
+    hidden: Annotated[str, _setting("hidden")] = ",".join(map(str, _DEFAULT.hidden)),
+    gamma: Annotated[float, _setting("gamma")] = _DEFAULT.gamma,
+    lr: Annotated[float, _setting("learning_rate")] = _DEFAULT.learning_rate,
+    lr_end: Annotated[Optional[float], _setting("learning_rate_end")] = _DEFAULT.learning_rate_end,
+    batch_size: Annotated[int, _setting("batch_size")] = _DEFAULT.batch_size,
+    buffer_size: Annotated[int, _setting("buffer_size")] = _DEFAULT.buffer_size,
+    learning_starts: Annotated[int, _setting("learning_starts")] = _DEFAULT.learning_starts,
+    train_every: Annotated[int, _setting("train_every")] = _DEFAULT.train_every,
+    n_step: Annotated[int, _setting("n_step")] = _DEFAULT.n_step,
+    target_update: Annotated[int, _setting("target_update")] = _DEFAULT.target_update,
+    tau: Annotated[float, _setting("tau")] = _DEFAULT.tau,
+    double: Annotated[bool, _setting("double", _L, "--double/--no-double")] = _DEFAULT.double,
+    reward_scale: Annotated[float, _setting("reward_scale")] = _DEFAULT.reward_scale,
+    epsilon_start: Annotated[float, _setting("epsilon_start")] = _DEFAULT.epsilon_start,
+    epsilon_end: Annotated[float, _setting("epsilon_end")] = _DEFAULT.epsilon_end,
+    epsilon_decay_episodes: Annotated[Optional[int], _setting("epsilon_decay_episodes")] = (
+        _DEFAULT.epsilon_decay_episodes),
+    n_envs: Annotated[int, _setting("n_envs")] = _DEFAULT.n_envs,
+    random_start: Annotated[float, _setting("random_start")] = _DEFAULT.random_start,
+    random_heading: Annotated[float, _setting("random_heading")] = _DEFAULT.random_heading,
+    noop: Annotated[bool, _setting("noop", _L, "--noop/--no-noop")] = _DEFAULT.noop,
+    masked: Annotated[bool, _setting("masked", _L, "--masked/--unmasked")] = _DEFAULT.masked,
+    penalty: Annotated[float, _setting("penalty")] = _DEFAULT.penalty,
+    threads: Annotated[int, _setting("threads")] = _DEFAULT.threads,
+    tensorboard: Annotated[Optional[Path], typer.Option(
+        help="Write TensorBoard scalars (CleanRL's tags, against env steps) to this folder; "
+             "watch with: tensorboard --logdir DIR. Default: none written.", rich_help_panel=_R)] = None,
     *, geometry, params, rules,
 ):
     """Train a masked Double DQN to walk; model.pt is the network of the best greedy evaluation.
@@ -104,24 +137,24 @@ def train_dqn(
 
     For the greedy rollout of model.pt: result.json, sequence.txt, coordinates.csv and the pictures, as walker mcts.
 
-    Ctrl-C checkpoints and writes everything so far; --resume DIR continues.
+    Ctrl-C checkpoints and writes everything so far; --resume DIR continues. --tensorboard DIR logs
+    charts/episodic_return, charts/SPS, losses/td_loss, losses/q_values and eval/distance.
     """
     from walker.errors import WalkerInputError
     from gait_search.results import prepare_out_dir
 
-    _check(episodes is None or episodes >= 1, f"--episodes must be >= 1, not {episodes}")
-    for name, value in (("--max-steps", max_steps), ("--eval-every", eval_every), ("--eval-steps", eval_steps),
-                        ("--checkpoint-every", checkpoint_every), ("--fps", fps), ("--batch-size", batch_size),
-                        ("--buffer-size", buffer_size), ("--train-every", train_every),
-                        ("--target-update", target_update), ("--n-envs", n_envs), ("--threads", threads)):
-        _check(value >= 1, f"{name} must be >= 1, not {value}")
-    _check(learning_starts >= 0, f"--learning-starts must be >= 0, not {learning_starts}")
-    _check(0.0 <= gamma <= 1.0, f"--gamma must lie in [0, 1], not {gamma}")
-    _check(0.0 <= random_start <= 1.0, f"--random-start must lie in [0, 1], not {random_start}")
-    _check(lr > 0, f"--lr must be > 0, not {lr}")
-    _check(epsilon_decay_episodes is None or epsilon_decay_episodes >= 1,
-           f"--epsilon-decay-episodes must be >= 1, not {epsilon_decay_episodes}")
+    _check(fps >= 1, f"--fps must be >= 1, not {fps}")
+    config = DQNConfig(  # checks every option, also with --resume (where the checkpoint's settings are used)
+        episodes=_DEFAULT.episodes if episodes is None else episodes, max_steps=max_steps, hidden=_hidden(hidden),
+        gamma=gamma, learning_rate=lr, learning_rate_end=lr_end, batch_size=batch_size, buffer_size=buffer_size,
+        learning_starts=learning_starts, train_every=train_every, n_step=n_step, target_update=target_update,
+        tau=tau, double=double,
+        reward_scale=reward_scale, epsilon_start=epsilon_start, epsilon_end=epsilon_end,
+        epsilon_decay_episodes=epsilon_decay_episodes, n_envs=n_envs, random_start=random_start,
+        random_heading=random_heading, noop=noop, masked=masked, penalty=penalty, eval_every=eval_every,
+        eval_steps=eval_steps, checkpoint_every=checkpoint_every, threads=threads)
 
+    board_dir = _tensorboard_dir(Path(tensorboard)) if tensorboard is not None else None
     if resume is not None:
         ckpt = Path(resume) / "checkpoint.pt"
         if not ckpt.is_file():
@@ -130,32 +163,30 @@ def train_dqn(
         same = target.resolve() == Path(resume).resolve()
         out_dir = prepare_out_dir(target, "", overwrite or same)
     else:
-        label = f"dqn_episodes{episodes or 500}_seed{seed}"
-        out_dir = prepare_out_dir(out, label, overwrite)
+        out_dir = prepare_out_dir(out, f"dqn_episodes{config.episodes}_seed{seed}", overwrite)
 
     from gait_search.domain import Problem
-    from gait_search.dqn import DQNConfig, DQNTrainer, load_model, plot_visits
+    from gait_search.dqn import (MODEL_NAME, VISITS_PNG, load_checkpoint, load_model, plot_visits, start_training,
+                                 train_dqn)
     from gait_search.cli.progress import progress_bar
 
+    if _kernels_cold():
+        print("walker: compiling the simulation kernels (first run only, about 10-15 s)...", file=sys.stderr,
+              flush=True)
     if resume is not None:
-        trainer = DQNTrainer.load_checkpoint(ckpt, episodes)
+        state = load_checkpoint(ckpt, episodes)
     else:
-        config = DQNConfig(
-            episodes=episodes or 500, max_steps=max_steps, hidden=_hidden(hidden), gamma=gamma, learning_rate=lr,
-            batch_size=batch_size, buffer_size=buffer_size, learning_starts=learning_starts, train_every=train_every,
-            target_update=target_update, double=double, reward_scale=reward_scale, epsilon_start=epsilon_start,
-            epsilon_end=epsilon_end, epsilon_decay_episodes=epsilon_decay_episodes, n_envs=n_envs,
-            random_start=random_start, random_heading=random_heading, noop=noop, masked=masked, penalty=penalty,
-            eval_every=eval_every, eval_steps=eval_steps, checkpoint_every=checkpoint_every, threads=threads)
-        trainer = DQNTrainer(Problem.make(eval_steps, geometry, params, rules), config, seed)
-    cfg = trainer.config
-    with progress_bar("train-dqn", total=cfg.episodes) as update:
-        update(trainer.episode, cfg.episodes, info="")
-        result = trainer.train(out_dir, progress=lambda done, total, info: update(done, total, info=info))
-    n = trainer.problem.n_cirri
+        state = start_training(Problem.make(eval_steps, geometry, params, rules), config, seed)
+    cfg = state.config
+    with progress_bar("train-dqn episodes", total=cfg.episodes) as update:
+        update(state.schedule.episode, cfg.episodes, info="")
+        result = train_dqn(state, out_dir, progress=lambda done, total, info: update(done, total, info=info),
+                           tensorboard=board_dir)
+    n = state.problem.n_cirri
     visits = result.visits
-    plot_visits(visits, n, out_dir / "visited_states.png", min_attached=trainer.problem.rules.min_attached)
-    plan = _write_rollout(load_model(out_dir / "model.pt"), out_dir, cfg.eval_steps, trainer.seed,
+    plot_visits(visits, n, out_dir / VISITS_PNG, min_attached=state.problem.rules.min_attached,
+                names=state.problem.geometry.names)
+    plan = _write_rollout(load_model(out_dir / MODEL_NAME), out_dir, cfg.eval_steps, state.seed,
                           animation=not no_animation and not result.interrupted, fps=fps)
     best = (f"best eval {result.best_eval_distance:.4f} at episode {result.best_episode}"
             if result.best_eval_distance > float("-inf") else "no evaluation yet")
@@ -167,7 +198,7 @@ def train_dqn(
 
 
 @app.command("play-dqn")
-def play_dqn(
+def play_dqn_command(
     model: Annotated[Path, typer.Argument(help="A model.pt written by walker train-dqn.")],
     steps: Annotated[int, typer.Option(help="Steps of the greedy rollout.")] = 100,
     seed: Annotated[Optional[int], typer.Option(

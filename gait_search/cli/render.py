@@ -1,4 +1,4 @@
-"""``walker render``: re-render the animation of any saved ``result.json``."""
+"""``walker render``: re-render the animation of any saved ``result.json`` (or its folder)."""
 
 import sys
 from pathlib import Path
@@ -11,18 +11,22 @@ from gait_search.cli import app
 
 @app.command()
 def render(
-    result: Annotated[Path, typer.Argument(help="A saved result.json (from a planner or `walker search`).",
+    result: Annotated[Path, typer.Argument(help="A saved result.json, or the result folder holding it (from a "
+                                                "planner command such as `walker mcts`, or `walker play-dqn`).",
                                            show_default=False)],
     out: Annotated[Optional[Path], typer.Option(
         "--out", "-o", help="Animation file, .gif or .mp4 (MP4 needs imageio-ffmpeg) "
                             "\\[default: animation.gif beside RESULT]")] = None,
     fps: Annotated[int, typer.Option(help="Frames per second (one frame per step, plus the initial state).")] = 10,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing animation file.")] = False,
 ):
     """Re-simulate a saved result and render its animation: one frame per state, frame 0 the start."""
     import time
 
     from walker.errors import WalkerInputError
+    from gait_search.results import result_path, result_title
 
+    result = result_path(result)
     if out is None:
         out = result.parent / "animation.gif"
     if out.suffix.lower() not in (".gif", ".mp4"):
@@ -33,6 +37,8 @@ def render(
         raise WalkerInputError(f"--out {out}: is a folder")
     if out.resolve() == result.resolve():
         raise WalkerInputError(f"--out {out}: would overwrite the result file")
+    if out.exists() and not overwrite:
+        raise WalkerInputError(f"{out}: exists; pass --overwrite to replace it, or choose another --out")
 
     from gait_search.results import replay_result
     from gait_search.cli.progress import progress_bar
@@ -42,13 +48,17 @@ def render(
 
     T = states.shape[0] - 1
     distance = float(states[-1, 0] - states[0, 0])
-    title = f"{res['planner']} · {geometry.name} · {T} steps · distance_x = {distance:.6f}"
+    title = result_title(res["planner"], T, distance)
     t0 = time.perf_counter()
     try:
         with progress_bar(f"rendering {out.name}", total=T + 1) as update:
             save_animation(states, geometry, out, legs=res["legs"], fps=fps, title=title, progress=update)
     except OSError as exc:
         raise WalkerInputError(f"--out {out}: cannot write ({exc.strerror or exc})") from None
+    except KeyboardInterrupt:  # the file is written atomically: it is whole or absent
+        print(f"walker: interrupted: {out} was " + ("left as it was" if out.exists() else "not written"),
+              file=sys.stderr)
+        raise typer.Exit(130) from None
     elapsed = time.perf_counter() - t0
     sys.stdout.write(f"{out}: {T + 1} frame{'s' if T else ''} ({T} steps, {fps} fps), distance_x = {distance:.6f}, "
                      f"rendered in {elapsed:.1f} s\n")

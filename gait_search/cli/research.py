@@ -10,12 +10,18 @@ from typing import Annotated, List, Optional
 
 import typer
 
+from gait_search import planners as registry
 from gait_search.cli import app
-from gait_search import options
-from gait_search.cli.common import OutputFormat, choice_enum, physics_options, rules_options
+from gait_search.cli.common import OutputFormat, choice_enum, choice_of, format_seconds, physics_options, \
+    rules_options
 
-
-SweepPlanner = choice_enum("SweepPlanner", options.PLANNERS)
+SweepPlanner = choice_enum("SweepPlanner", registry.names(commands_only=True))
+# where the cells of sweep and compare run (gait_search.cells): the local pool or a Dask cluster
+WorkersOption = Annotated[Optional[int], typer.Option(
+    help="Worker processes of the local pool (default: all cores; 1 = no pool).")]
+SchedulerOption = Annotated[Optional[str], typer.Option(
+    help="Run the cells on a Dask cluster instead: its scheduler's address, e.g. tcp://HOST:8786 "
+         "(needs the cluster extra, dask.distributed).")]
 
 
 def _parse_sets(items, what: str = "--set") -> dict:
@@ -28,8 +34,7 @@ def _parse_sets(items, what: str = "--set") -> dict:
     return out
 
 
-def _fmt_time(seconds: float) -> str:
-    return f"{seconds * 1e3:.2f} ms" if seconds < 1.0 else f"{seconds:.2f} s"
+_fmt_time = format_seconds
 
 
 @app.command()
@@ -42,13 +47,15 @@ def sweep(
     seeds: Annotated[str, typer.Option(help="Seeds of every value: N = seeds 0..N-1, or a list/range (1,5,9 or 3-7).")] = "10",
     simulations: Annotated[Optional[int], typer.Option(
         help="MCTS simulations per step (default 100, the study's).")] = None,
-    planner: Annotated[SweepPlanner, typer.Option(help="The planner whose setting is swept.")] = SweepPlanner.mcts,
+    planner: Annotated[SweepPlanner, typer.Option(help="The planner whose setting is swept.",
+                                                  **choice_of(SweepPlanner, "the planner"))] = SweepPlanner.mcts,
     vary: Annotated[Optional[str], typer.Option(
         help="The swept setting and its values, NAME=v1,v2,... (any setting of the planner, or steps), "
              "e.g. exploration=0.5,1,2.")] = None,
     set_: Annotated[Optional[List[str]], typer.Option(
         "--set", help="A fixed planner setting NAME=VALUE (repeatable), e.g. --set leaf=zero.")] = None,
-    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: all cores; 1 = no pool).")] = None,
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
     out: Annotated[Optional[Path], typer.Option(
         help="Sweep folder (default: a new folder under outputs/); a sweep.csv there is resumed.")] = None,
     overwrite: Annotated[bool, typer.Option(help="Discard the cells already in --out/sweep.csv.")] = False,
@@ -61,7 +68,8 @@ def sweep(
     from walker.errors import WalkerInputError
     from gait_search.results import prepare_out_dir
     from gait_search.cli.progress import progress_bar
-    from gait_search.sweep import parse_assignment, parse_list, parse_seeds, run_sweep, setting_names, sweep_figure
+    from gait_search.cells import check_backend
+    from gait_search.sweep import parse_assignment, parse_list, parse_seeds, run_sweep, sweep_figure
 
     name = planner.value
     fixed = _parse_sets(set_)
@@ -81,11 +89,13 @@ def sweep(
             example = {"beam": "width=100,300,1000", "greedy": "ties=random,lowest", "random": "steps=10,20,40"}[name]
             raise WalkerInputError(f"--planner {name} has no depth: say what to sweep with --vary (e.g. --vary {example})")
         variable, values = "depth", parse_list(depths or "1-10", "--depths")
-    if variable not in setting_names(name):
-        raise WalkerInputError(f"--vary: {name} has no setting {variable!r}; valid names: "
-                               f"{', '.join(setting_names(name))}")
+    valid = registry.get(name).settings() + [registry.HORIZON]
+    if variable not in valid:
+        raise WalkerInputError(f"--vary: {name} has no setting {variable!r}; valid names: {', '.join(valid)}")
     if name != "mcts" and depths is not None:
         raise WalkerInputError(f"--depths is an MCTS setting, not one of {name}'s")
+    for value in values:  # refuse bad values naming the option the user typed
+        registry.get(name).convert(variable, value, "--vary" if vary is not None else "--depths")
     if simulations is not None:
         if name != "mcts":
             raise WalkerInputError(f"--simulations is an MCTS setting, not one of {name}'s")
@@ -97,12 +107,13 @@ def sweep(
     seed_list = parse_seeds(seeds)
     if steps < 1:
         raise WalkerInputError(f"--steps must be >= 1, not {steps}")
+    check_backend(workers, scheduler)  # before any output: a bad scheduler leaves nothing behind
     label = f"sweep_{name}_{variable}" + (f"_steps{steps}" if variable != "steps" else "")
     folder = prepare_out_dir(out, label, overwrite=True, marker="sweep.csv") if out is not None else \
         prepare_out_dir(None, label, marker="sweep.csv")
     with progress_bar(f"sweep {variable}", total=len(values) * len(seed_list)) as update:
         result = run_sweep(name, variable, values, seed_list, steps, fixed, geometry, params, rules, folder,
-                           workers, overwrite, progress=lambda d, t: update(d, t))
+                           workers, overwrite, progress=lambda d, t: update(d, t), scheduler=scheduler)
     figure = None
     if result.cells():
         figure = sweep_figure(result, folder / "sweep.png")
@@ -123,8 +134,9 @@ def _print_sweep(result) -> None:
 
     from gait_search.sweep import format_value
 
-    table = Table(title=f"{result.planner}: distance vs {result.variable}, {len(result.seeds)} seeds "
-                        "(distance mean ± sd, mean search time)")
+    table = Table(title=f"{result.planner}: distance vs {result.variable}, {len(result.seeds)} seeds",
+                  caption="distance: distance_x (layout units), mean ± sample sd over the runs; min, max: over "
+                          "the runs; time: mean search_seconds (the search alone)")
     table.add_column(result.variable, no_wrap=True)
     for name in ("runs", "distance", "min", "max", "time"):
         table.add_column(name, justify="right", no_wrap=True)
@@ -147,7 +159,8 @@ def compare(
     simulations: Annotated[Optional[int], typer.Option(help="MCTS simulations per step (default 100).")] = None,
     set_: Annotated[Optional[List[str]], typer.Option(
         "--set", help="Another planner setting PLANNER.NAME=VALUE (repeatable), e.g. --set mcts.leaf=zero.")] = None,
-    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: all cores; 1 = no pool).")] = None,
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
     out: Annotated[Optional[Path], typer.Option(help="Result folder (default: a new folder under outputs/).")] = None,
     overwrite: Annotated[bool, typer.Option(help="Allow --out to hold a previous comparison.")] = False,
     *, geometry, params, rules,
@@ -156,6 +169,7 @@ def compare(
     from walker.errors import WalkerInputError
     from gait_search.results import prepare_out_dir
     from gait_search.cli.progress import progress_bar
+    from gait_search.cells import check_backend
     from gait_search.compare import parse_planners, run_compare, write_compare
     from gait_search.sweep import parse_seeds
 
@@ -176,11 +190,12 @@ def compare(
     seed_list = parse_seeds(seeds)
     if steps < 1:
         raise WalkerInputError(f"--steps must be >= 1, not {steps}")
+    check_backend(workers, scheduler)  # before any output: a bad scheduler leaves nothing behind
     folder = prepare_out_dir(out, f"compare_steps{steps}", overwrite, marker="compare.csv")
     total = (len(names) + (dqn is not None)) * len(seed_list)
     with progress_bar("compare", total=total) as update:
         result = run_compare(steps, seed_list, names, overrides, dqn, geometry, params, rules, workers,
-                             progress=lambda d, t: update(d, t))
+                             progress=lambda d, t: update(d, t), scheduler=scheduler)
     paths = write_compare(result, folder)
     _print_compare(result)
     print(f"compare: {len(result.rows)} runs in {result.wall_seconds:.1f} s -> {paths['csv']}"
@@ -194,8 +209,10 @@ def _print_compare(result) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"planners on {result.steps} steps, {len(result.seeds)} seeds (distance mean ± sd, "
-                        "fraction of the best, mean search time)")
+    table = Table(title=f"planners on {result.steps} steps, {len(result.seeds)} seeds",
+                  caption="distance: distance_x (layout units), mean ± sample sd over the runs; min, max: over "
+                          "the runs; of best: mean distance / best known; time: mean search_seconds (the "
+                          "search alone)")
     table.add_column("planner", no_wrap=True)
     for name in ("runs", "distance", "min", "max", "of best", "time"):
         table.add_column(name, justify="right", no_wrap=True)
@@ -209,56 +226,21 @@ def _print_compare(result) -> None:
         console.print(f"best = {result.best:.6f} ({result.best_source})")
 
 
-def load_analysis_input(path: Path):
-    """``(result, geometry, trajectory)`` of a saved ``result.json`` (or a folder holding one), replayed."""
-    import numpy as np
-
-    from walker.errors import WalkerInputError
-    from gait_search.results import load_result, result_geometry
-    from walker.model import simulate
-    from walker.params import WalkerParams
-
-    path = Path(path)
-    if path.is_dir():
-        path = path / "result.json"
-    result = load_result(path)
-    geometry = result_geometry(result, str(path))
-    params = result["params"]
-    if not isinstance(params, dict):
-        raise WalkerInputError(f"{path}: 'params' must be an object of model parameters")
-    try:
-        params = WalkerParams(**params)
-    except (TypeError, WalkerInputError) as exc:
-        raise WalkerInputError(f"{path}: 'params': {exc}") from None
-    seed = result["seed"]
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        raise WalkerInputError(f"{path}: 'seed' must be an integer or null")
-    try:
-        traj = simulate(result["legs"], geometry, params, seed=seed)
-    except WalkerInputError as exc:
-        raise WalkerInputError(f"{path}: {exc}") from None
-    x = result["x"]
-    if isinstance(x, list) and len(x) == len(traj.x) and all(isinstance(v, (int, float)) for v in x):
-        stored = np.asarray(x, dtype=np.float64)
-        if not np.all(np.abs(traj.x - stored) <= 1e-9 * np.maximum(1.0, np.abs(stored))):
-            raise WalkerInputError(f"{path}: replaying the legs does not reproduce the stored x; the file was made "
-                                   "by another model")
-    else:
-        raise WalkerInputError(f"{path}: 'x' must hold one number per state ({len(traj.x)})")
-    return result, geometry, traj
-
-
 @app.command()
 def analyze(
     result: Annotated[Path, typer.Argument(help="A result.json (or the folder holding it).")],
-    format: Annotated[OutputFormat, typer.Option("--format", help="text tables or the JSON object.")] = OutputFormat.text,
+    format: Annotated[OutputFormat, typer.Option("--format", help="text tables or the JSON object.",
+                                                 **choice_of(OutputFormat, "the output format"))] = OutputFormat.text,
     out: Annotated[Optional[Path], typer.Option(help="Also write the analysis to this JSON file.")] = None,
 ):
     """Gait analysis of a saved result: period, duty factors, steady speed, front-to-back index."""
     from walker.io import dumps_json, write_json
     from gait_search.analysis import analyze as run_analysis
 
-    record, geometry, traj = load_analysis_input(result)
+    from gait_search.results import replay_result, replayed_trajectory
+
+    record, geometry, _params, states = replay_result(result)
+    traj = replayed_trajectory(record, states)
     analysis = run_analysis(traj.legs, traj, geometry)
     analysis["planner"] = record.get("planner")
     if out is not None:

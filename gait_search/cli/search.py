@@ -1,16 +1,15 @@
-"""Planner commands: ``walker mcts``, ``beam``, ``greedy``, ``random``.
+"""Planner commands, one per entry of the planner registry: ``walker mcts``, ``beam``, ``greedy``, ...
 
-Each writes a result folder (see ``gait_search.results``) and prints one summary line.
+Each command's options are generated from its settings dataclass (:mod:`gait_search.configs`),
+plus the option groups every planner shares (run, model, gait rules). Each writes a result folder
+(:mod:`gait_search.results`) and prints one summary line.
 """
-
-import sys
-from typing import Annotated, Optional
 
 import typer
 
+from gait_search import planners as registry
 from gait_search.cli import app
-from gait_search import options
-from gait_search.cli.common import choice_enum, planner_command
+from gait_search.cli.common import format_seconds, planner_command, settings_options
 
 
 def write_plan_folder(plan, out, animation: bool, fps: int) -> None:
@@ -31,86 +30,56 @@ def summary(plan) -> str:
     return f"{len(plan.legs)} steps, distance_x {plan.distance_x:.6f}{frac}"
 
 
-def run_planner(name: str, plan_fn, run, geometry, params, rules, label: str) -> None:
-    """Plan (progress after ~1 s), write the result folder, print the summary line."""
+def run_planner(planner: registry.Planner, settings, run, geometry, params, rules) -> None:
+    """Plan (progress after ~1 s), write the result folder, print the summary line.
+
+    Nothing is created before the plan exists; Ctrl-C at any moment ends with one line on stderr
+    saying what was kept (exit 130).
+    """
     from gait_search.domain import Problem
-    from gait_search.results import prepare_out_dir
+    from gait_search.results import WriteInterrupted, prepare_out_dir
     from gait_search.cli.progress import progress_bar
 
+    name = planner.name
     problem = Problem(geometry, params, rules, run.steps)
-    out = prepare_out_dir(run.out, f"{name}_{label}_steps{run.steps}_seed{run.seed}", run.overwrite)
-    with progress_bar(f"{name} planning", total=run.steps) as update:
-        plan = plan_fn(problem, run.seed, update)
-    write_plan_folder(plan, out, run.animation, run.fps)
+    out = prepare_out_dir(run.out, f"{name}_{planner.label(settings)}_steps{run.steps}_seed{run.seed}",
+                          run.overwrite)
+    try:
+        with progress_bar(f"{name} planning", total=run.steps) as update:
+            plan = planner.plan(problem, settings, run.seed, update)
+    except KeyboardInterrupt:
+        raise interrupted("before the plan was made: nothing was saved") from None
+    try:
+        write_plan_folder(plan, out, run.animation, run.fps)
+    except WriteInterrupted as stop:
+        missing = ", ".join(stop.missing)
+        hint = f"; make the animation with: walker render {out}" if "animation.gif" in stop.missing and \
+            "result.json" in stop.kept else ""
+        raise interrupted(f"while writing: kept {', '.join(stop.kept) or 'nothing'} in {out}; not written: {missing}{hint}") \
+            from None
     note = " [interrupted: partial plan saved]" if plan.extras.get("interrupted") else ""
-    print(f"{name}: {summary(plan)}, search {plan.search_seconds:.3f} s -> {out}{note}")
+    print(f"{name}: {summary(plan)}, search {format_seconds(plan.search_seconds)} -> {out}{note}")
     if plan.extras.get("interrupted"):
         raise typer.Exit(130)
 
 
-Leaf = choice_enum("Leaf", options.LEAF_MODES)
-Final = choice_enum("Final", options.FINAL_CHOICES)
-Backup = choice_enum("Backup", options.BACKUPS)
-Score = choice_enum("Score", options.GREEDY_SCORES)
-Ties = choice_enum("Ties", options.TIE_RULES)
+def interrupted(what: str) -> typer.Exit:
+    """Print the one line of a handled Ctrl-C and return the Exit (status 130) to raise."""
+    import sys
+
+    print(f"walker: interrupted {what}", file=sys.stderr)
+    return typer.Exit(130)
 
 
-@app.command()
-@planner_command
-def mcts(
-    depth: Annotated[int, typer.Option(help="Search depth (commands looked ahead).")] = 4,
-    simulations: Annotated[int, typer.Option(help="Simulations per step.")] = 100,
-    time_budget: Annotated[Optional[float], typer.Option(help="Seconds of search per step (instead of --simulations).")] = None,
-    exploration: Annotated[float, typer.Option(help="UCB1 constant on normalised values.")] = 4.0,
-    gamma: Annotated[float, typer.Option(help="Discount inside the tree.")] = 1.0,
-    leaf: Annotated[Leaf, typer.Option(help="Leaf evaluation.")] = Leaf("committed"),
-    rollout_depth: Annotated[int, typer.Option(help="Rollout length (leaf rollout/greedy).")] = 4,
-    final: Annotated[Final, typer.Option(help="Root choice: most visits, best mean, best return.")] = Final("best"),
-    backup: Annotated[Backup, typer.Option(help="Node value: mean or max of the returns through it.")] = Backup("max"),
-    reuse: Annotated[bool, typer.Option("--reuse/--no-reuse", help="Keep the subtree below the command taken.")] = True,
-    *, run, geometry, params, rules,
-):
-    """Rolling-horizon, depth-limited MCTS: the gait that carries the cell farthest in x."""
-    from gait_search.mcts import MCTSConfig, mcts_plan
+def _register(planner: registry.Planner) -> None:
+    def command(*, settings, run, geometry, params, rules):
+        run_planner(planner, settings, run, geometry, params, rules)
 
-    config = MCTSConfig(depth=depth, simulations=simulations, time_budget=time_budget, exploration=exploration,
-                        gamma=gamma, leaf=leaf.value, rollout_depth=rollout_depth, final=final.value,
-                        backup=backup.value, reuse=reuse)
-    run_planner("mcts", lambda p, seed, cb: mcts_plan(p, config, seed, cb), run, geometry, params, rules,
-                f"depth{depth}")
+    command.__name__ = planner.name
+    command.__doc__ = planner.summary
+    app.command(planner.name)(planner_command(settings_options(planner.config)(command)))
 
 
-@app.command()
-@planner_command
-def beam(
-    width: Annotated[int, typer.Option(help="Sequences kept per step.")] = 1000,
-    *, run, geometry, params, rules,
-):
-    """Beam search (batched physics): the optimality yardstick."""
-    from gait_search.beam import beam_search
-
-    run_planner("beam", lambda p, seed, cb: beam_search(p, width, seed, cb), run, geometry, params, rules,
-                f"width{width}")
-
-
-@app.command()
-@planner_command
-def greedy(
-    score: Annotated[Score, typer.Option(help="lagged: the displacement the command causes; immediate: the study's.")] = Score("lagged"),
-    ties: Annotated[Ties, typer.Option(help="Tie-breaking: random (from the seed) or lowest leg.")] = Ties("random"),
-    *, run, geometry, params, rules,
-):
-    """One-step greedy planner."""
-    from gait_search.beam import greedy_plan
-
-    run_planner("greedy", lambda p, seed, cb: greedy_plan(p, score.value, ties.value, seed, cb), run, geometry,
-                params, rules, score.value)
-
-
-@app.command("random")
-@planner_command
-def random_(*, run, geometry, params, rules):
-    """A uniformly random legal gait."""
-    from gait_search.baselines import random_plan
-
-    run_planner("random", lambda p, seed, cb: random_plan(p, seed, cb), run, geometry, params, rules, "legal")
+for _planner in registry.REGISTRY.values():
+    if _planner.command:
+        _register(_planner)

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from gait_search.cli import app
-from gait_search.cli.common import OutputFormat, parse_int_list, physics_options
+from gait_search.cli.common import OutputFormat, choice_of, parse_int_list, physics_options
 
 
 @app.command()
@@ -17,7 +17,8 @@ def simulate(
     legs: Annotated[Optional[str], typer.Option(help="1-based commanded legs, e.g. 12,3,2,14 (0 = no command).")] = None,
     legs_file: Annotated[Optional[Path], typer.Option(help="Read the legs from a file (commas or whitespace).")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Seed for failed toggles when --p-switch < 1.")] = None,
-    format: Annotated[OutputFormat, typer.Option("--format", help="text table or one JSON object.")] = OutputFormat.text,
+    format: Annotated[OutputFormat, typer.Option("--format", help="text table or one JSON object.",
+                                                 **choice_of(OutputFormat, "the output format"))] = OutputFormat.text,
     *, geometry, params,
 ):
     """Simulate a command sequence from the initial state (no gait rules: every command is executed)."""
@@ -45,7 +46,12 @@ def simulate(
 
     from walker.gait import encode
 
-    table = Table("step", "leg", "x", "y", "theta", "gait state", "modes", title=f"{geometry.name}: {len(seq)} steps")
+    table = Table(title=f"{geometry.name}: {len(seq)} steps",
+                  caption="x, y: centre (layout units); theta: heading (rad); state: the modes as one integer "
+                          "(leg 1 the most significant bit); modes: legs 1..N, 0 = attached, 1 = moving")
+    for name in ("step", "leg", "x", "y", "theta", "state"):
+        table.add_column(name, justify="right", no_wrap=True)
+    table.add_column("modes", no_wrap=True, min_width=geometry.n_cirri)  # never cut: one digit per leg
     for t in range(len(traj.x)):
         leg = str(seq[t - 1]) if t else ""
         table.add_row(str(t), leg, f"{traj.x[t]:.6f}", f"{traj.y[t]:.6f}", f"{traj.theta[t]:.3e}",
@@ -55,24 +61,48 @@ def simulate(
     console.print(f"distance_x = {traj.distance_x:.6f}")
 
 
+# short table headers (the full names are runs.csv's columns), and what each means
+_NOISY_HEADERS = {"dx": "dx", "dy": "dy", "releases_spontaneous": "rel. spont.", "releases_pulled": "rel. pulled",
+                  "mean_moving": "moving", "summed_displacement": "path"}
+_NOISY_LEGEND = ("dx, dy: displacement of the centre (layout units); rel. spont.: cirri that let go by chance; "
+                 "rel. pulled: cirri pulled loose by the stretch; moving: mean moving cirri per step; "
+                 "path: path length of the centre (layout units)")
+
+
 @app.command()
-@physics_options
+@physics_options(without=("detachment",))
 def noisy(
     p10: Annotated[float, typer.Option("--p10", help="Probability per step that a moving cirrus attaches.")] = 0.3,
     p01: Annotated[float, typer.Option("--p01", help="Probability per step that an attached cirrus lets go.")] = 0.15,
     steps: Annotated[int, typer.Option(min=0, help="Steps per run.")] = 500,
     runs: Annotated[int, typer.Option(min=1, help="Independent runs.")] = 40,
-    seed: Annotated[Optional[int], typer.Option(help="Seed of the spontaneous switching.")] = None,
-    format: Annotated[OutputFormat, typer.Option("--format")] = OutputFormat.text,
+    seed: Annotated[int, typer.Option(help="Seed of the spontaneous switching (same seed, same runs).")] = 0,
+    format: Annotated[OutputFormat, typer.Option("--format", help="text table or one JSON object.",
+                                                 **choice_of(OutputFormat, "the output format"))] = OutputFormat.text,
+    out: Annotated[Optional[Path], typer.Option(
+        help="Also write runs.csv (one row per run) and noisy.png (paths, dx distribution) into this folder.")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Allow --out to hold a previous runs.csv.")] = False,
     *, geometry, params,
 ):
-    """Larson's noisy walker: no commands, every cirrus switches spontaneously (release rule 'all')."""
+    """Larson's noisy walker: no commands, every cirrus switches spontaneously (release rule 'all', always)."""
     import dataclasses
 
     from walker.model import noisy_walk
 
-    params = dataclasses.replace(params, p10=p10, p01=p01)
+    folder = None
+    if out is not None:
+        from gait_search.noisy_runs import NOISY_CSV
+        from gait_search.results import prepare_out_dir
+
+        folder = prepare_out_dir(out, "", overwrite, marker=NOISY_CSV)
+    params = dataclasses.replace(params, p10=p10, p01=p01, detachment="all")
     results = noisy_walk(steps, runs, geometry, params, seed=seed)
+    title = f"noisy walker: P10={p10:g}, P01={p01:g}, {steps} steps, {runs} runs, seed {seed}"
+    written = {}
+    if folder is not None:
+        from gait_search.noisy_runs import write_noisy
+
+        written = write_noisy(results, folder, title)
     if format is OutputFormat.json:
         sys.stdout.write(json.dumps({"runs": [r.summary() for r in results]}) + "\n")
         return
@@ -80,12 +110,15 @@ def noisy(
     from rich.console import Console
     from rich.table import Table
 
-    keys = ("dx", "dy", "releases_spontaneous", "releases_pulled", "mean_moving", "summed_displacement")
-    table = Table("run", *keys, title=f"noisy walker: P10={p10}, P01={p01}, {steps} steps")
+    from gait_search.noisy_runs import RUN_COLUMNS
+
+    table = Table("run", *(_NOISY_HEADERS[k] for k in RUN_COLUMNS), title=title, caption=_NOISY_LEGEND)
     for i, r in enumerate(results):
         s = r.summary()
-        table.add_row(str(i), *(f"{s[k]:.4f}" if isinstance(s[k], float) else str(s[k]) for k in keys))
+        table.add_row(str(i), *(f"{s[k]:.4f}" if isinstance(s[k], float) else str(s[k]) for k in RUN_COLUMNS))
     table.add_section()
-    means = {k: np.mean([r.summary()[k] for r in results]) for k in keys}
-    table.add_row("mean", *(f"{means[k]:.4f}" for k in keys))
+    means = {k: np.mean([r.summary()[k] for r in results]) for k in RUN_COLUMNS}
+    table.add_row("mean", *(f"{means[k]:.4f}" for k in RUN_COLUMNS))
     Console().print(table)
+    if written:
+        print(f"noisy: {runs} runs -> {', '.join(str(p) for p in written.values())}")

@@ -1,0 +1,95 @@
+"""``sweep.png``: distance against the swept setting (every seed, and mean ± sample sd), from 0, with
+the best distance known (:mod:`gait_search.reference`) when the sweep is on the default problem."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from walker.errors import WalkerInputError
+from gait_search.planners import HORIZON
+from gait_search.sweep.values import format_value
+
+if TYPE_CHECKING:
+    from gait_search.sweep.run import SweepResult
+
+
+def best_known_line(result: "SweepResult") -> dict:
+    """swept value (as text) -> the best distance known for its horizon, when every row of the sweep
+    is on the default problem (Larson's layout, the study's parameters and rules); else empty."""
+    from walker.gait import GaitRules
+    from walker.geometry import default_geometry
+    from walker.params import WalkerParams
+    from gait_search.reference import BEST_KNOWN
+
+    default = {"geometry_digest": default_geometry().digest}
+    default.update({k: format_value(v) for k, v in WalkerParams().to_dict().items()})
+    default.update({k: format_value(v) for k, v in GaitRules().to_dict().items()})
+    if not result.rows or any(r.get(k, want) != want for r in result.rows for k, want in default.items()):
+        return {}
+    out = {}
+    for s in result.summary():
+        steps = s["value"] if result.variable == HORIZON else result.settings.get(HORIZON)
+        if isinstance(steps, int) and steps in BEST_KNOWN:
+            out[format_value(s["value"])] = BEST_KNOWN[steps]
+    return out
+
+
+def sweep_figure(result: "SweepResult", path: str | Path) -> Path:
+    """``sweep.png``: distance mean +- sd against the swept value, search time on a second axis."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from walker.io import save_figure
+    from walker.render.canvas import length_label
+
+    summary = result.summary()
+    if not summary:
+        raise WalkerInputError("no finished cell to plot")
+    fig = Figure(figsize=(7.5, 4.6), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    numeric = all(isinstance(s["value"], (int, float)) and not isinstance(s["value"], bool) for s in summary)
+    xs = [float(s["value"]) for s in summary] if numeric else list(range(len(summary)))
+    cells = result.cells()
+    pos = {format_value(s["value"]): x for s, x in zip(summary, xs)}
+    ax.plot([pos[format_value(c["value"])] for c in cells], [c["distance_x"] for c in cells], ls="", marker=".",
+            ms=4, color="#9fb7d6", zorder=1, label="one seed")
+    ax.errorbar(xs, [s["distance_mean"] for s in summary], yerr=[s["distance_sd"] for s in summary], color="#1f5fa8",
+                marker="o", ms=5, lw=1.6, capsize=4, zorder=3, label="distance (mean ± sd)")
+    best = best_known_line(result)
+    if best:
+        bx = [pos[v] for v in best]
+        if len(best) == 1 or result.variable != HORIZON:
+            ax.axhline(next(iter(best.values())), color="#333333", ls="--", lw=1.0, zorder=2,
+                       label=f"best known ({next(iter(best.values())):.4f})")
+        else:
+            ax.plot(bx, list(best.values()), color="#333333", ls="--", lw=1.0, marker="_", zorder=2,
+                    label="best known")
+    top = max([c["distance_x"] for c in cells] + [s["distance_mean"] + s["distance_sd"] for s in summary]
+              + list(best.values()))
+    ax.set_ylim(min(0.0, min(c["distance_x"] for c in cells)) * 1.1, max(top, 1e-9) * 1.12)
+    ax.set_xlabel(result.variable.replace("_", " "))
+    ax.set_ylabel(length_label("distance x(T) − x(0)"), color="#1f5fa8")
+    if not numeric:
+        ax.set_xticks(xs)
+        ax.set_xticklabels([format_value(s["value"]) for s in summary])
+    ax.grid(True, lw=0.4, color="#dddddd")
+    ax2 = ax.twinx()
+    scale, unit = (1e3, "ms") if max(s["seconds_mean"] for s in summary) < 1.0 else (1.0, "s")
+    ax2.errorbar(xs, [scale * s["seconds_mean"] for s in summary], yerr=[scale * s["seconds_sd"] for s in summary],
+                 color="#e8731a", marker="s", ms=4, lw=1.2, ls="--", capsize=3, label="search time (mean ± sd)")
+    ax2.set_ylabel(f"search time per run ({unit})", color="#e8731a")
+    ax2.set_ylim(bottom=0)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, loc="best", fontsize=8, framealpha=0.85)
+    steps = result.settings.get(HORIZON)
+    n_seeds = len(result.seeds)
+    extra = ", ".join(f"{k}={format_value(result.settings[k])}" for k in ("simulations", "width")
+                      if k in result.settings)
+    title = f"{result.planner}: distance vs {result.variable}"
+    sub = f"{steps} steps, {n_seeds} seeds" if steps is not None and result.variable != HORIZON else f"{n_seeds} seeds"
+    ax.set_title(f"{title}\n{sub}{', ' + extra if extra else ''}", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)

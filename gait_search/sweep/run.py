@@ -1,0 +1,206 @@
+"""Running a sweep: every (value, seed) cell not yet in ``sweep.csv``, through the cell engine."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from walker.errors import WalkerInputError
+from gait_search import planners as registry
+from gait_search.cells import check_backend, run_cells
+from gait_search.planners import HORIZON
+from gait_search.stats import sample_sd
+from gait_search.sweep.resume import _csv_text, _diff, _row_line, read_rows, sweep_columns
+from gait_search.sweep.values import _sort_key, format_value
+
+CSV_NAME = "sweep.csv"
+FIGURE_NAME = "sweep.png"
+
+
+@dataclass
+class SweepResult:
+    """What :func:`run_sweep` did: ``rows`` are every row now in the CSV (strings, sorted)."""
+
+    path: Path
+    planner: str
+    variable: str
+    values: list
+    seeds: list[int]
+    header: list[str]
+    rows: list[dict]
+    computed: int
+    skipped: int
+    interrupted: bool
+    wall_seconds: float
+    settings: dict = field(default_factory=dict)
+
+    def cells(self) -> list[dict]:
+        """The rows of the requested (value, seed) cells, typed: ``value``, ``seed``, ``distance_x``, ``search_seconds``."""
+        want = {format_value(v) for v in self.values}
+        seeds = set(self.seeds)
+        out = []
+        for r in self.rows:
+            value = registry.get(self.planner).convert(self.variable, r[self.variable])
+            if format_value(value) in want and int(r["seed"]) in seeds:
+                out.append({"value": value, "seed": int(r["seed"]), "distance_x": float(r["distance_x"]),
+                            "search_seconds": float(r["search_seconds"])})
+        return out
+
+    def summary(self) -> list[dict]:
+        """Per value: ``n``, ``distance_mean``/``sd``/``min``/``max``, ``seconds_mean``/``sd`` (sample sd)."""
+        return summarize(self.cells(), self.values)
+
+
+def summarize(cells: list[dict], values) -> list[dict]:
+    out = []
+    for v in values:
+        sel = [c for c in cells if format_value(c["value"]) == format_value(v)]
+        if not sel:
+            continue
+        d = np.array([c["distance_x"] for c in sel])
+        s = np.array([c["search_seconds"] for c in sel])
+        out.append({"value": v, "n": len(sel), "distance_mean": float(d.mean()), "distance_sd": sample_sd(d),
+                    "distance_min": float(d.min()), "distance_max": float(d.max()),
+                    "seconds_mean": float(s.mean()), "seconds_sd": sample_sd(s)})
+    return out
+
+
+def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11), seeds=range(10),
+              steps: int = 15, settings: dict | None = None, geometry=None, params=None, rules=None,
+              out_dir: str | Path = ".", workers: int | None = None, overwrite: bool = False,
+              progress=None, scheduler: str | None = None) -> SweepResult:
+    """Run every (value, seed) cell not yet in ``out_dir/sweep.csv``; see the module docstring.
+
+    Args:
+        planner: ``mcts``, ``beam``, ``greedy`` or ``random``.
+        variable: the swept setting (any setting of the planner; ``steps`` sweeps the horizon).
+        values: its values (text or typed).
+        seeds: the seeds of every value.
+        steps: the horizon (unless ``variable == "steps"``).
+        settings: fixed planner settings that differ from the defaults (name -> value).
+        geometry, params, rules: the problem (defaults: Larson's layout, the study's model and rules).
+        out_dir: the folder of ``sweep.csv`` (created).
+        workers: worker processes (default ``os.cpu_count()``; 1 = in this process).
+        overwrite: discard the rows already in ``sweep.csv`` instead of resuming.
+        progress: ``progress(done, total)`` after every finished cell.
+        scheduler: a Dask scheduler address (``tcp://HOST:PORT``) to run the cells on instead of
+            the local pool (:func:`gait_search.cells.run_cells`).
+    """
+    from walker.gait import GaitRules
+    from walker.geometry import default_geometry
+    from walker.io import write_text
+    from walker.params import WalkerParams
+    from gait_search.domain import Problem
+
+    t0 = time.perf_counter()
+    spec = registry.get(planner, "--planner")
+    geometry = geometry or default_geometry()
+    params = params or WalkerParams()
+    rules = rules or GaitRules()
+    variable = variable.replace("-", "_")
+    names = spec.settings() + [HORIZON]
+    if variable not in names:
+        raise WalkerInputError(f"--vary: {planner} has no setting {variable!r}; valid names: {', '.join(names)}")
+    typed_values, seen = [], set()
+    for v in values:
+        tv = spec.convert(variable, v, "--vary")
+        if format_value(tv) not in seen:
+            seen.add(format_value(tv))
+            typed_values.append(tv)
+    if not typed_values:
+        raise WalkerInputError("--vary: no values given")
+    seeds = sorted({int(s) for s in seeds})
+    if not seeds:
+        raise WalkerInputError("--seeds: at least one seed is needed")
+    fixed = spec.defaults()
+    fixed[HORIZON] = int(steps)
+    for name, value in (settings or {}).items():
+        name = name.replace("-", "_")
+        if name == variable:
+            raise WalkerInputError(f"--set {name}: {name} is the swept variable")
+        fixed[name] = spec.convert(name, value, "--set")
+    own = {k: v for k, v in fixed.items() if k != HORIZON}
+    per_value = {}
+    for v in typed_values:
+        s = dict(own)
+        horizon = fixed[HORIZON]
+        if variable == HORIZON:
+            horizon = v
+        else:
+            s[variable] = v
+        if horizon < 1:
+            raise WalkerInputError(f"steps must be >= 1, not {horizon}")
+        spec.make(**s)  # the planner would refuse these settings: refuse them before any cell runs
+        per_value[format_value(v)] = (s, Problem(geometry, params, rules, int(horizon)))
+
+    header = sweep_columns(planner, names, variable, params, rules)
+    fixed_cols = {"planner": planner, "geometry": geometry.name, "geometry_digest": geometry.digest}
+    fixed_cols.update({k: format_value(v) for k, v in fixed.items() if k != variable})
+    fixed_cols.update({k: format_value(v) for k, v in params.to_dict().items()})
+    fixed_cols.update({k: format_value(v) for k, v in rules.to_dict().items()})
+
+    check_backend(workers, scheduler)  # a bad pool size or scheduler is refused before any output
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / CSV_NAME
+    rows: dict[tuple[str, int], dict] = {}
+    if not overwrite:
+        old_header, old_rows, _ = read_rows(path)
+        if old_header is not None and old_header != header:
+            if old_header and old_header[0] != variable:
+                why = f"it sweeps {old_header[0]!r}, this run sweeps {variable!r}"
+            else:
+                why = f"its columns differ ({_diff(old_header, header)})"
+            raise WalkerInputError(f"{path}: holds another sweep ({why}); choose another --out or pass --overwrite")
+        for r in old_rows:
+            for col, want in fixed_cols.items():
+                if r[col] != want:
+                    raise WalkerInputError(f"{path}: holds a sweep with {col}={r[col]} (this run: {col}={want}); "
+                                           "choose another --out or pass --overwrite")
+            key = (format_value(spec.convert(variable, r[variable])), int(r["seed"]))
+            rows.setdefault(key, r)
+
+    def ordered() -> list[dict]:
+        return [rows[k] for k in sorted(rows, key=lambda k: (_sort_key(spec.convert(variable, k[0])),
+                                                             k[1]))]
+
+    write_text(path, _csv_text(header, ordered()))
+    tasks = []
+    for v in typed_values:
+        fv = format_value(v)
+        s, problem = per_value[fv]
+        for seed in seeds:
+            if (fv, seed) not in rows:
+                tasks.append(((fv, seed), planner, s, problem, seed))
+    total = len(typed_values) * len(seeds)
+    skipped = total - len(tasks)
+    done = [skipped]
+    if progress is not None:
+        progress(skipped, total)
+    interrupted = False
+    fh = open(path, "a", encoding="utf-8", newline="")
+    try:
+        def on_done(key, res):
+            fv, seed = key
+            row = dict(fixed_cols)
+            row.update({variable: fv, "seed": str(seed), "distance_x": repr(res["distance_x"]),
+                        "search_seconds": f"{res['search_seconds']:.6f}"})
+            rows[key] = row
+            fh.write(_row_line(header, row))
+            fh.flush()
+            os.fsync(fh.fileno())
+            done[0] += 1
+            if progress is not None:
+                progress(done[0], total)
+
+        interrupted = run_cells(tasks, workers, on_done, scheduler)
+    finally:
+        fh.close()
+        write_text(path, _csv_text(header, ordered()))
+    settings_out = {k: v for k, v in fixed.items() if k != variable}
+    return SweepResult(path, planner, variable, typed_values, seeds, header, ordered(), done[0] - skipped,
+                       skipped, interrupted, time.perf_counter() - t0, settings_out)

@@ -1,0 +1,231 @@
+"""Newcomer polish (issue 12): failed commands leave nothing, Ctrl-C says what was kept, messages
+speak plain language, noisy/render behave like the planners, search_seconds is the search alone."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from conftest import assert_one_line_error
+
+FOUR = "{ a [0, 0] }\n{ b [10, 0] }\n{ c [0, 10] }\n{ d [10, 10] }\n"
+
+
+@pytest.fixture
+def in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def _entries(path):
+    return sorted(p.name for p in path.iterdir())
+
+
+# -- failed commands leave nothing behind ---------------------------------------------------------
+
+@pytest.mark.parametrize("argv, needle", [
+    (["beam", "--width", "0"], "width"),
+    (["sweep", "--depths", "1-x"], "--depths"),
+    (["compare", "--dqn", "missing.pt", "--steps", "5", "--seeds", "2"], "missing.pt"),
+    (["mcts", "--leaf", "comitted", "--steps", "2"], "did you mean 'committed'?"),
+    (["noisy", "--steps", "0", "--p10", "2", "--out", "nz"], "p10"),
+])
+def test_failed_commands_create_nothing(cli, in_tmp, argv, needle):
+    line = assert_one_line_error(*cli(*argv))
+    assert needle in line
+    assert _entries(in_tmp) == [], _entries(in_tmp)
+
+
+def test_dead_end_layout_writes_nothing_and_says_why_in_words(cli, in_tmp):
+    (in_tmp / "four.txt").write_text(FOUR)
+    line = assert_one_line_error(*cli("mcts", "--geometry", "four.txt", "--steps", "5", "--out", "lay"))
+    assert "no legal command left after" in line and "--min-attached" in line
+    assert "{" not in line and "'min_attached'" not in line
+    assert _entries(in_tmp) == ["four.txt"]
+
+
+def test_out_under_a_file_is_refused_before_the_run(cli, in_tmp):
+    (in_tmp / "afile").write_text("x")
+    line = assert_one_line_error(*cli("random", "--steps", "2", "--out", "afile/run"))
+    assert "afile" in line and "cannot create" in line
+
+
+# -- messages ---------------------------------------------------------------------------------------
+
+def test_choice_errors_suggest_without_pydantic_prefix(cli, in_tmp):
+    for argv, hint in ((["simulate", "--legs", "1", "--detachment", "al"], "'all'"),
+                       (["sweep", "--planner", "mcst"], "'mcts'"),
+                       (["greedy", "--ties", "lowset"], "'lowest'")):
+        line = assert_one_line_error(*cli(*argv))
+        assert "Value error" not in line and f"did you mean {hint}?" in line, line
+
+
+def test_depths_error_names_depths_not_vary(cli, in_tmp):
+    line = assert_one_line_error(*cli("sweep", "--depths", "1-x"))
+    assert "--depths" in line and "--vary" not in line
+
+
+@pytest.mark.parametrize("text", ["12,,3", ",12", "1, ,2"])
+def test_empty_leg_field_is_refused(cli, text):
+    line = assert_one_line_error(*cli("simulate", "--legs", text))
+    assert "empty" in line
+
+
+def test_help_shows_no_bool_metavar(cli):
+    for command in ("mcts", "noisy", "render"):
+        rc, out, _ = cli(command, "--help")
+        assert rc == 0 and "--help" in out
+        assert "<bool>" not in out, command
+
+
+def test_replay_mismatch_speaks_numbers_not_reprs(cli, in_tmp):
+    rc, _, err = cli("random", "--steps", "3", "--out", "r", "--no-animation")
+    assert rc == 0, err
+    record = json.loads((in_tmp / "r" / "result.json").read_text())
+    record["x"][-1] += 1.0
+    (in_tmp / "r" / "result.json").write_text(json.dumps(record))
+    line = assert_one_line_error(*cli("analyze", "r"))
+    assert "np.float64" not in line and "another model" in line
+
+
+def test_unstable_parameters_warn_in_one_line(cli):
+    from walker.params import WalkerParams
+
+    assert WalkerParams().instability(14) is None  # the study's: 14 * 2 / 20 = 1.4
+    assert WalkerParams(spring_constant=3.0).stability_ratio(14) == pytest.approx(2.1)
+    rc, out, err = cli("simulate", "--legs", "1", "--spring-constant", "3", "--format", "json")
+    assert rc == 0 and json.loads(out)["legs"] == [1]
+    assert err.count("\n") == 1 and err.startswith("walker: warning: unstable") and "2.1" in err
+    rc, _, err = cli("simulate", "--legs", "1", "--format", "json")
+    assert rc == 0 and err == ""
+
+
+def test_the_warned_regime_really_is_unstable():
+    """The check is not a guess: at N k / eta >= 2 a stretched cell's x blows up, below it stays put."""
+    from walker.model import simulate
+    from walker.params import WalkerParams
+
+    legs = [1, 0, 1] + [0] * 40  # release and re-attach leg 1: a stretch, then no commands
+    calm = simulate(legs, params=WalkerParams(detachment_length=1e9))
+    wild = simulate(legs, params=WalkerParams(spring_constant=4.0, detachment_length=1e9))
+    assert np.ptp(calm.x[-10:]) < 1e-6
+    assert np.ptp(wild.x[-10:]) > 1.0
+
+
+# -- Ctrl-C -----------------------------------------------------------------------------------------
+
+def _interrupt_animation(monkeypatch):
+    from walker import render
+
+    real = render.save_animation
+
+    def stopped(*args, progress=None, **kwargs):
+        def ctrl_c(done, total):
+            if done >= 1:
+                raise KeyboardInterrupt
+        return real(*args, progress=ctrl_c, **kwargs)
+
+    monkeypatch.setattr(render, "save_animation", stopped)
+
+
+def test_ctrl_c_while_drawing_keeps_whole_files_and_says_so(cli, in_tmp, monkeypatch):
+    _interrupt_animation(monkeypatch)
+    rc, out, err = cli("random", "--steps", "4", "--out", "run")
+    assert rc == 130 and out == ""
+    assert err.count("\n") == 1 and "kept result.json" in err and "not written: animation.gif" in err
+    assert "walker render run" in err
+    names = _entries(in_tmp / "run")
+    assert "animation.gif" not in names and not [n for n in names if n.startswith(".")]
+    record = json.loads((in_tmp / "run" / "result.json").read_text())
+    assert record["interrupted"] is True and record["missing_files"] == ["animation.gif"]
+    monkeypatch.undo()
+    rc, out, err = cli("render", in_tmp / "run")  # (undo also left in_tmp) the line's advice works
+    assert rc == 0, err
+    assert (in_tmp / "run" / "animation.gif").exists()
+
+
+def test_unhandled_ctrl_c_prints_one_line(cli, monkeypatch):
+    from gait_search.cli import sim
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("walker.model.simulate", boom)
+    rc, out, err = cli("simulate", "--legs", "1")
+    assert rc == 130 and err.startswith("walker: interrupted") and err.count("\n") == 1
+    assert sim is not None
+
+
+# -- render -----------------------------------------------------------------------------------------
+
+def test_render_accepts_a_folder_and_refuses_to_overwrite(cli, in_tmp):
+    rc, _, err = cli("random", "--steps", "3", "--out", "r")
+    assert rc == 0, err
+    gif = in_tmp / "r" / "animation.gif"
+    before = gif.read_bytes()
+    line = assert_one_line_error(*cli("render", "r"))
+    assert "--overwrite" in line and gif.read_bytes() == before
+    rc, out, err = cli("render", "r", "--overwrite")
+    assert rc == 0, err
+    assert gif.read_bytes() == before  # same title, same frames: the planner's GIF, byte for byte
+    rc, out, _ = cli("render", "--help")
+    assert "walker search" not in out
+
+
+# -- noisy ------------------------------------------------------------------------------------------
+
+def test_noisy_has_no_detachment_and_defaults_to_seed_0(cli):
+    rc, out, _ = cli("noisy", "--help")
+    assert "--detachment " not in out and "--detachment-length" in out
+    first = cli("noisy", "--steps", "20", "--runs", "3", "--format", "json")
+    second = cli("noisy", "--steps", "20", "--runs", "3", "--format", "json", "--seed", "0")
+    assert first[0] == 0 and first[1] == second[1]
+
+
+def test_noisy_out_writes_runs_csv_and_figure(cli, in_tmp):
+    rc, out, err = cli("noisy", "--steps", "30", "--runs", "4", "--out", "nz")
+    assert rc == 0, err
+    lines = (in_tmp / "nz" / "runs.csv").read_text().splitlines()
+    assert lines[0] == "run,dx,dy,releases_spontaneous,releases_pulled,mean_moving,summed_displacement"
+    assert len(lines) == 5 and [r.split(",")[0] for r in lines[1:]] == ["0", "1", "2", "3"]
+    rc, out, _ = cli("noisy", "--steps", "30", "--runs", "4", "--format", "json")
+    assert [r["dx"] for r in json.loads(out)["runs"]] == [float(r.split(",")[1]) for r in lines[1:]]
+    assert (in_tmp / "nz" / "noisy.png").stat().st_size > 1000
+    line = assert_one_line_error(*cli("noisy", "--steps", "5", "--runs", "1", "--out", "nz"))
+    assert "--overwrite" in line
+    rc, _, err = cli("noisy", "--steps", "5", "--runs", "1", "--out", "nz", "--overwrite")
+    assert rc == 0, err
+
+
+def test_tables_fit_80_columns(cli, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "80")
+    rc, out, _ = cli("simulate", "--legs", "12,3,2")
+    assert rc == 0 and "00100000000100" in out and "…" not in out
+    rc, out, _ = cli("noisy", "--steps", "10", "--runs", "2")
+    assert rc == 0 and "…" not in out and "rel. pulled" in out
+    assert max(len(line) for line in out.splitlines()) <= 80
+
+
+# -- search_seconds ---------------------------------------------------------------------------------
+
+def test_search_seconds_excludes_kernel_loading():
+    """One run's search time is the search alone: a 3-step random gait or greedy takes well under
+    the tens of milliseconds that loading numba's cached kernels costs."""
+    from gait_search.domain import Problem
+    from gait_search.planners import get
+
+    for name in ("random", "greedy"):
+        planner = get(name)
+        plan = planner.plan(Problem.make(3), planner.config(), 0, None)
+        assert plan.search_seconds < 0.01, (name, plan.search_seconds)
+
+
+def test_out_folder_is_created_only_with_its_first_file(in_tmp):
+    from gait_search.results import prepare_out_dir
+
+    path = prepare_out_dir(None, "x")
+    assert path == in_tmp / "outputs" / "x" or str(path) == os.path.join("outputs", "x")
+    assert not (in_tmp / "outputs").exists()

@@ -1,0 +1,157 @@
+"""Joint commands: several cirri toggled in one step (SPEC "Joint commands").
+
+A *command* is a set of legs, possibly empty, written as an N-bit mask with the gait state's
+convention (leg 1 the most significant bit), so a successful command takes gait state ``g`` to
+``g ^ command``. In step 5 every commanded leg toggles, in leg order, each with its own draw
+(success when ``u < p_switch``); in step 6 rule ``commanded`` tests every commanded cirrus. A
+one-leg command is exactly :func:`walker.physics.step_inplace`.
+
+Draws: a step consumes one uniform per commanded leg, in leg order, and at least one (an empty
+or a one-leg command consumes exactly one). One-leg gaits therefore draw exactly what they
+always drew (:func:`walker.model.toggle_draws`), and with ``p_switch = 1`` nothing is drawn.
+
+Gait rules, generalised: at most ``max_legs`` legs; at least ``min_attached`` cirri attached
+after the command; with ``no_repeat`` the command shares no leg with the previous one; the empty
+command is legal only when ``max_legs > 1`` (so no state is a dead end). ``max_legs = 1`` is the
+study's problem exactly. Nothing here tabulates the 2^N commands: legality is a bitmask test.
+
+>>> parse_commands("5+6+7,4,0,1+2", 14) == [legs_mask([5, 6, 7], 14), legs_mask([4], 14), 0, legs_mask([1, 2], 14)]
+True
+>>> format_command(legs_mask([1, 2, 5], 14), 14)
+'leg1+leg2+leg5'
+"""
+
+from __future__ import annotations
+
+from walker.errors import WalkerInputError
+
+NO_COMMAND = 0
+NONE_WORDS = ("0", "-", "none")  # how a step without a command is written in --legs
+
+
+def leg_bit(leg: int, n: int) -> int:
+    """The bit of 1-based ``leg`` in an N-bit command or gait state."""
+    return 1 << (n - leg)
+
+
+def legs_mask(legs, n: int) -> int:
+    """1-based legs -> command bitmask (a repeated leg is an error, not a double toggle)."""
+    mask = 0
+    for leg in legs:
+        leg = int(leg)
+        if not 1 <= leg <= n:
+            raise WalkerInputError(f"leg {leg} does not exist (legs are 1..{n})")
+        if mask & leg_bit(leg, n):
+            raise WalkerInputError(f"leg {leg} appears twice in one command")
+        mask |= leg_bit(leg, n)
+    return mask
+
+
+def command_legs(command: int, n: int) -> list[int]:
+    """Command bitmask -> its 1-based legs, in leg order."""
+    return [leg for leg in range(1, n + 1) if command & leg_bit(leg, n)]
+
+
+def format_command(command: int, n: int) -> str:
+    """``leg1+leg2+leg5``, or ``none`` for the empty command (``sequence.txt``'s ``Action:`` field)."""
+    legs = command_legs(command, n)
+    return "+".join(f"leg{leg}" for leg in legs) if legs else "none"
+
+
+def parse_commands(text: str, n: int, what: str = "--legs") -> list[int]:
+    """``"5+6+7,4,0,1+2"`` -> command bitmasks: ``,`` (or white space) separates steps, ``+`` joins the
+    legs of one step, ``0``/``-``/``none`` is a step without a command. An empty field (``12,,3``)
+    is refused: it is a typo, not a command."""
+    fields = text.replace(",", " , ").split()
+    steps, expect_value = [], True
+    for token in fields:
+        if token == ",":
+            if expect_value:
+                raise WalkerInputError(f"{what}: empty step in {text.strip()!r} (use 0 or - for a step "
+                                       "without a command)")
+            expect_value = True
+            continue
+        steps.append(_parse_step(token, n, what))
+        expect_value = False
+    if steps and expect_value:
+        raise WalkerInputError(f"{what}: empty step at the end of {text.strip()!r}")
+    if not steps:
+        raise WalkerInputError(f"{what}: no command given")
+    return steps
+
+
+def _parse_step(token: str, n: int, what: str) -> int:
+    if token.lower() in NONE_WORDS:
+        return NO_COMMAND
+    legs = []
+    for part in token.split("+"):
+        if not part:
+            raise WalkerInputError(f"{what}: {token!r} has an empty leg between '+' signs")
+        try:
+            legs.append(int(part))
+        except ValueError:
+            raise WalkerInputError(f"{what}: {part!r} is not a leg number") from None
+    if 0 in legs:
+        raise WalkerInputError(f"{what}: {token!r} joins 0 (no command) with legs")
+    try:
+        return legs_mask(legs, n)
+    except WalkerInputError as exc:
+        raise WalkerInputError(f"{what}: {exc}") from None
+
+
+def draws_per_step(command: int) -> int:
+    """Uniforms a step consumes: one per commanded leg, and at least one."""
+    return max(1, int(command).bit_count())
+
+
+def is_legal(gait_state: int, command: int, previous_command: int, n: int, min_attached: int, no_repeat: bool,
+             max_legs: int) -> bool:
+    """The generalised gait rules (module docstring), for one command."""
+    size = command.bit_count()
+    if size > max_legs or (size == 0 and max_legs <= 1):
+        return False
+    if no_repeat and command & previous_command:
+        return False
+    return n - (gait_state ^ command).bit_count() >= min_attached
+
+
+def command_draws(p_switch: float, commands, rng) -> list:
+    """The uniforms of each step's toggles (:func:`draws_per_step` of them, in leg order), from ``rng``.
+
+    Drawn in one call, so the stream is the same whether a caller draws step by step or at once;
+    with ``p_switch >= 1`` nothing is drawn and every uniform is zero.
+    """
+    from walker.model import toggle_uniforms
+
+    counts = [draws_per_step(c) for c in commands]
+    flat = toggle_uniforms(rng, p_switch, sum(counts))
+    out, start = [], 0
+    for k in counts:
+        out.append(flat[start:start + k])
+        start += k
+    return out
+
+
+def simulate_commands(commands, geometry=None, params=None, seed=None):
+    """Simulate joint commands (bitmasks) from the initial state: the (T+1, S) states, row 0 the start.
+
+    No gait rules are applied (the simulator executes any command). With one-leg commands this
+    gives exactly :func:`walker.model.simulate_states` of the same legs.
+    """
+    import numpy as np
+
+    from walker import physics
+    from walker.model import Walker
+
+    w = Walker(geometry, params, seed)
+    full = (1 << w.n_cirri) - 1
+    for c in commands:
+        if not 0 <= int(c) <= full:
+            raise WalkerInputError(f"command {c} is not a set of legs 1..{w.n_cirri}")
+    draws = command_draws(w.params.p_switch, commands, w.rng)
+    out = np.empty((len(commands) + 1, w.state.shape[0]))
+    out[0] = w.state
+    for t, c in enumerate(commands):
+        physics.step_command_inplace(w.state, np.int64(c), draws[t], w.prm)
+        out[t + 1] = w.state
+    return out

@@ -1,0 +1,36 @@
+"""Gymnasium environments for the cirrus walker: ``walker/Euplotes-v0`` and its batched vector env.
+
+Importing this module registers the id (Gymnasium's convention: the module that defines an env
+registers it), so either of::
+
+    import gymnasium, walker.env
+    env = gymnasium.make("walker/Euplotes-v0", noop=True, render_mode="rgb_array")
+    envs = gymnasium.make_vec("walker/Euplotes-v0", num_envs=8)             # EuplotesVectorEnv
+    envs = gymnasium.make_vec("walker/Euplotes-v0", num_envs=8, vectorization_mode="sync")
+
+    env = gymnasium.make("walker.env:walker/Euplotes-v0")                  # gymnasium imports walker.env
+
+``import walker`` alone does not import gymnasium (``walker --help`` cannot afford it) and
+registers nothing.
+
+Modules: :mod:`walker.env.kernels` (the numba kernels that step, observe and mask a batch),
+:mod:`walker.env.core` (arguments, spaces, start states, per-walker buffers),
+:mod:`walker.env.single` (:class:`EuplotesEnv`, whose docstring is the manual) and
+:mod:`walker.env.vector` (:class:`EuplotesVectorEnv`). Nothing here knows about planners or learners.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+from walker.env.core import REWARD_AXES
+from walker.env.single import EuplotesEnv
+from walker.env.vector import EuplotesVectorEnv
+
+__all__ = ["ENV_ID", "EuplotesEnv", "EuplotesVectorEnv", "REWARD_AXES"]
+
+ENV_ID = "walker/Euplotes-v0"
+
+if ENV_ID not in registry:
+    register(id=ENV_ID, entry_point="walker.env:EuplotesEnv", vector_entry_point="walker.env:EuplotesVectorEnv",
+             max_episode_steps=None)
