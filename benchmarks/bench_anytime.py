@@ -6,9 +6,9 @@
 ``sims``: mean distance of the old default MCTS (``plan_completion=none``) and the new one
 (``greedy``: the fortified rollout) against simulations per step, 20 steps (seeds 0-4) and 100
 steps (seeds 0-2), with the best known gait. Each run is appended to ``--record`` as one JSON line
-as soon as it ends and runs already recorded are not repeated, so a long sweep (10,000 simulations
-at 100 steps take minutes per seed) can be stopped and resumed; the table and the plot are drawn
-from the records.
+as soon as it ends and runs already recorded are not repeated, so a long sweep can be stopped and
+resumed (10,000 simulations at 100 steps take ~1-1.5 s per seed here); the table and the plot are
+drawn from the records.
 
 ``unreliable``: each planner's distance per seed at ``p_switch < 1`` (all closed loop), the mean and
 the mean search time. Every distance is checked against ``walker.model.simulate(legs, seed=seed)``
@@ -108,7 +108,7 @@ def plot(done, budgets, path) -> None:
         ax.set_ylabel("distance x(T) - x(0) (layout units)")
         ax.set_title(f"{steps} steps, mean of seeds 0-{n_seeds - 1}")
         ax.legend(fontsize=8)
-    fig.suptitle("walker mcts: more simulations, better gait (fortified rollout)")
+    fig.suptitle("walker mcts: distance against simulations per step, old vs new default")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     print(f"wrote {path}")

@@ -2,8 +2,9 @@
 
     python benchmarks/bench_search.py [--seeds 10]
 
-Prints a markdown table: distance mean +- sd, fraction of the best beam result for the horizon
-(widths 3000 and 10000 agree; see gait_search/reference.py) and the mean search time per plan.
+Prints a markdown table: distance mean +- sample sd, fraction of the best known distance for the horizon
+(gait_search/reference.py), the mean search time per plan, and the `walker compare` flags that print the
+same row.
 Search times exclude loading the compiled kernels (numba's disk cache), which every process pays
 once (~0.5 s, see bench_sim.py for whole-command times).
 """
@@ -16,22 +17,34 @@ import numpy as np
 
 from gait_search.baselines import random_plan
 from gait_search.beam import beam_search, greedy_plan
-from gait_search.configs import GreedyConfig
+from gait_search.cmaes import cmaes_plan
+from gait_search.configs import CMAESConfig, GreedyConfig
 from gait_search.domain import Problem
 from gait_search.mcts import MCTSConfig, mcts_plan
-from gait_search.reference import BEST_KNOWN
+from gait_search.reference import BEST_KNOWN, SOURCE, SOURCES
+from gait_search.stats import sample_sd
+from gait_search.cli.common import format_seconds
 
+# name -> (how to run it here, the `walker compare --steps T --seeds 10` flags that print the same row)
 PLANNERS = {
-    "random legal": lambda p, s: random_plan(p, seed=s),
-    "greedy, immediate reward (the study's)": lambda p, s: greedy_plan(p, GreedyConfig("immediate", "lowest"), s),
-    "greedy, lagged (default)": lambda p, s: greedy_plan(p, GreedyConfig("lagged", "random"), s),
-    "beam, width 1000": lambda p, s: beam_search(p, 1000, s),
-    "MCTS, study-like (zero leaf, mean backup, c=1)": lambda p, s: mcts_plan(
-        p, MCTSConfig(leaf="zero", backup="mean", final="value", exploration=1.0), s),
-    "MCTS, mean backup, committed leaf (c=1)": lambda p, s: mcts_plan(
-        p, MCTSConfig(backup="mean", final="value", exploration=1.0), s),
-    "MCTS default (depth 4, 100 sims, committed, max)": lambda p, s: mcts_plan(p, MCTSConfig(), s),
-    "MCTS, greedy leaf": lambda p, s: mcts_plan(p, MCTSConfig(leaf="greedy"), s),
+    "random legal": (lambda p, s: random_plan(p, seed=s), "--planners random"),
+    "greedy, immediate reward (the study's)": (
+        lambda p, s: greedy_plan(p, GreedyConfig("immediate", "lowest"), s),
+        "--planners greedy --set greedy.score=immediate --set greedy.ties=lowest"),
+    "greedy, lagged (default)": (lambda p, s: greedy_plan(p, GreedyConfig("lagged", "random"), s),
+                                 "--planners greedy"),
+    "beam, width 1000": (lambda p, s: beam_search(p, 1000, s), "--planners beam --width 1000"),
+    "CMA-ES (default, 10,000 evaluations)": (lambda p, s: cmaes_plan(p, CMAESConfig(), s), "--planners cmaes"),
+    "MCTS, study-like (zero leaf, mean backup, c=1, no plan completion)": (
+        lambda p, s: mcts_plan(p, MCTSConfig(leaf="zero", backup="mean", final="value", exploration=1.0,
+                                             plan_completion="none"), s),
+        "--planners mcts --set mcts.leaf=zero --set mcts.backup=mean --set mcts.final=value "
+        "--set mcts.exploration=1 --set mcts.plan_completion=none"),
+    "MCTS, last round's default (no plan completion)": (
+        lambda p, s: mcts_plan(p, MCTSConfig(plan_completion="none"), s),
+        "--planners mcts --set mcts.plan_completion=none"),
+    "MCTS default (depth 4, 100 sims, committed leaf, max backup, plan completion)": (
+        lambda p, s: mcts_plan(p, MCTSConfig(), s), "--planners mcts"),
 }
 
 
@@ -39,22 +52,24 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--horizons", default="20,100")
+    ap.add_argument("--no-sweeps", action="store_true", help="only the table")
     args = ap.parse_args()
-    for fn in PLANNERS.values():  # load every kernel once, outside the timings
+    for fn, _ in PLANNERS.values():  # load every kernel once, outside the timings
         fn(Problem.make(3), 0)
-    print("| planner | steps | distance (mean ± sd) | fraction of best | search time |")
-    print("|---|---:|---:|---:|---:|")
+    print("| planner | steps | distance (mean ± sd) | fraction of best | search time | `walker compare --steps T --seeds 10` |")
+    print("|---|---:|---:|---:|---:|---|")
     for steps in map(int, args.horizons.split(",")):
         problem = Problem.make(steps)
         best = BEST_KNOWN[steps]
-        for name, fn in PLANNERS.items():
+        for name, (fn, flags) in PLANNERS.items():
             plans = [fn(problem, seed) for seed in range(args.seeds)]
             d = np.array([p.distance_x for p in plans])
             t = np.array([p.search_seconds for p in plans])
-            print(f"| {name} | {steps} | {d.mean():.4f} ± {d.std():.4f} | {d.mean() / best:.2%} | "
-                  f"{t.mean() * 1e3:.1f} ms |", flush=True)
-        print(f"| best known (wide beam) | {steps} | {best:.4f} | 100% | |")
-    sweeps()
+            print(f"| {name} | {steps} | {d.mean():.4f} ± {sample_sd(d):.4f} | {d.mean() / best:.2%} | "
+                  f"{format_seconds(t.mean())} | `{flags}` |", flush=True)
+        print(f"| best known ({SOURCES.get(steps, SOURCE)}) | {steps} | {best:.4f} | 100% | | |")
+    if not args.no_sweeps:
+        sweeps()
 
 
 def sweeps() -> None:

@@ -27,11 +27,14 @@ import numpy as np
 from numba import njit
 
 from gait_search.configs import BeamConfig, GreedyConfig
+from walker.commands import NO_COMMAND, command_draws
 from walker.model import toggle_draws
+from walker.physics import step_command_inplace
 from walker.params import PRM_P_SWITCH
 from gait_search.domain import (LAG, NO_LEG, Problem, domain_committed, domain_execute, domain_legal,
                                 domain_n_actions, domain_progress, domain_step)
-from gait_search.plan import Plan, execute, warm_up
+from gait_search import joint
+from gait_search.plan import Plan, execute, execute_commands, warm_up
 from gait_search.rng import make_rng, randint
 
 
@@ -150,6 +153,8 @@ def _closed_loop(problem: Problem, width: int, lookahead: int, random_ties: bool
 
 
 def _plan(problem, name, settings, width, lookahead, random_ties, seed, progress) -> Plan:
+    if problem.rules.joint:
+        return _joint_plan(problem, name, settings, width, lookahead, random_ties, seed, progress)
     rng = make_rng(seed)
     warm_up(_search, replace(problem, steps=1), 1, lookahead, random_ties, rng)  # kernels loaded, not timed
     t0 = time.perf_counter()
@@ -161,6 +166,91 @@ def _plan(problem, name, settings, width, lookahead, random_ties, seed, progress
                                                             progress)
     elapsed = time.perf_counter() - t0
     return execute(problem, name, settings, legs, seed, elapsed, {"interrupted": interrupted, **extras})
+
+
+def _joint_search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, progress=None, start=None):
+    """:func:`_search` for joint commands (:mod:`gait_search.joint`): every legal command of each kept
+    state is a child up to ``ENUMERATE_MAX_CIRRI`` cirri, sampled ones past it. Returns (command
+    bitmasks, interrupted); ``start = (state, previous command, commands done, kernel params)``."""
+    n, rules = problem.n_cirri, problem.rules
+    s0, prev0, t0, prm = start or (problem.initial_state(), NO_COMMAND, 0, problem.kernel_params())
+    size = s0.shape[0]
+    states, next_states = np.empty((width, size)), np.empty((width, size))
+    states[0] = s0
+    prev = np.full(width, prev0, np.int64)
+    children = joint.max_children(n)
+    child_cmd, child_score = np.empty(children, np.int64), np.empty(children)
+    pool = 2 * width + children
+    pool_score, pool_key, pool_parent, pool_cmd = (np.empty(pool), np.empty(pool, np.uint64), np.empty(pool, np.int64),
+                                                   np.empty(pool, np.int64))
+    binom, scratch, seed_word = joint.binomial_table(n), joint.scratch_states(size), np.uint64(rng[0])
+    parents = np.zeros((problem.steps, width), np.int64)
+    commands = np.zeros((problem.steps, width), np.int64)
+    n_beams, done, interrupted = 1, t0, False
+    try:
+        for t in range(t0, problem.steps):
+            horizon = max(0, min(lookahead, problem.steps - t - 1))
+            n_beams = joint.joint_beam_step(states, prev, n_beams, t, horizon, prm, rules.min_attached, rules.no_repeat,
+                                            rules.max_legs, joint.RANDOM_CHILDREN, binom, rng, seed_word, random_ties,
+                                            scratch, child_cmd, child_score, pool_score, pool_key, pool_parent,
+                                            pool_cmd, next_states, parents[t], commands[t])
+            done = t + 1
+            if progress is not None:
+                progress(done, problem.steps)
+    except KeyboardInterrupt:
+        interrupted = True
+    seq = np.empty(done - t0, np.int64)
+    b = 0  # survivors are sorted: row 0 is the best
+    for t in range(done - 1, t0 - 1, -1):
+        seq[t - t0] = commands[t, b]
+        b = parents[t, b]
+    return seq, interrupted
+
+
+def _joint_closed_loop(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, seed, progress=None):
+    """:func:`_closed_loop` for joint commands: the world's draws are ``walker.commands.command_draws``
+    (one uniform per commanded leg, at least one per step), so ``simulate_commands(commands,
+    seed=seed)`` replays the run. Returns (command bitmasks, interrupted, number of re-plans)."""
+    world = problem.kernel_params()
+    model = world.copy()
+    model[PRM_P_SWITCH] = 1.0
+    world_rng, certain = np.random.default_rng(seed), np.zeros(problem.n_cirri)
+    state, prev, taken, replans = problem.initial_state(), NO_COMMAND, [], 0
+    plan, expected = np.empty(0, np.int64), state
+    try:
+        while len(taken) < problem.steps:
+            if len(plan) == 0 or not np.array_equal(state, expected):
+                plan, stopped = _joint_search(problem, width, lookahead, random_ties, rng, None,
+                                              (state, prev, len(taken), model))
+                replans += 1
+                if stopped or len(plan) == 0:
+                    break
+            command, plan = plan[0], plan[1:]
+            expected = state.copy()
+            step_command_inplace(expected, command, certain, model)
+            us = np.asarray(command_draws(problem.params.p_switch, [int(command)], world_rng)[0], np.float64)
+            step_command_inplace(state, command, us, world)
+            taken.append(int(command))
+            prev = command
+            if progress is not None:
+                progress(len(taken), problem.steps)
+    except KeyboardInterrupt:
+        return np.array(taken, np.int64), True, replans
+    return np.array(taken, np.int64), False, replans
+
+
+def _joint_plan(problem, name, settings, width, lookahead, random_ties, seed, progress) -> Plan:
+    rng = make_rng(seed)
+    warm_up(_joint_search, replace(problem, steps=1), 1, lookahead, random_ties, rng)  # kernels loaded, not timed
+    t0 = time.perf_counter()
+    extras = {}
+    if problem.params.p_switch >= 1.0:
+        commands, interrupted = _joint_search(problem, width, lookahead, random_ties, rng, progress)
+    else:
+        commands, interrupted, extras["replans"] = _joint_closed_loop(problem, width, lookahead, random_ties, rng,
+                                                                      seed, progress)
+    elapsed = time.perf_counter() - t0
+    return execute_commands(problem, name, settings, commands, seed, elapsed, {"interrupted": interrupted, **extras})
 
 
 def beam_plan(problem: Problem, config: BeamConfig | None = None, seed: int | None = 0, progress=None) -> Plan:

@@ -62,7 +62,7 @@ class MCTSConfig:
     reuse: bool = setting(True, "Keep the subtree below the command taken.")
     plan_completion: str = setting("greedy", "greedy: execute the best complete plan (search paths completed "
                                    "greedily); none: the root choice alone.", choices=PLAN_COMPLETIONS)
-    candidates: int = setting(3, "Root children (best first) whose paths are completed per step; 0: all.")
+    candidates: int = setting(6, "Root children (best first) whose paths are completed per step; 0: all.")
 
     def __post_init__(self) -> None:
         _at_least(self.depth, 1, "depth")

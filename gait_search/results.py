@@ -17,6 +17,8 @@ import numpy as np
 
 import walker
 from walker import io
+from walker.commands import (command_legs, commands_as_lists, commands_from_legs, commands_from_lists,
+                             format_command, one_leg_view)
 from walker.errors import WalkerInputError
 from walker.gait import encode
 from walker.geometry import Geometry, parse_geometry
@@ -25,7 +27,7 @@ from gait_search.plan import Plan
 from gait_search.reference import reference_record
 
 DEFAULT_OUTPUT_ROOT = Path("outputs")
-RESULT_KEYS = ("legs", "distance_x", "x", "y", "theta", "planner", "settings", "rules", "params", "geometry",
+RESULT_KEYS = ("distance_x", "x", "y", "theta", "planner", "settings", "rules", "params", "geometry",
                "seed", "version", "search_seconds")
 
 # -- output folders -----------------------------------------------------------------------------
@@ -73,38 +75,44 @@ def check_creatable(path: Path, option: str) -> None:
 
 # -- sequence.txt (the study's format) -------------------------------------------------------------
 
-def format_sequence(planner: str, legs, modes, x, y) -> str:
+def format_sequence(planner: str, legs, modes, x, y, commands=None) -> str:
     """``Trajectory MCTS:``, one ``State: [...], Action: legK`` line per step (the state before the
     action), a blank line, ``Coordinates:`` and one ``(x, y)`` line per state (T+1, index 0 the start)
-    relative to the start, six decimals."""
+    relative to the start, six decimals. With joint ``commands`` (bitmasks) the action is
+    ``leg1+leg2+leg5``, or ``none`` for the empty command."""
+    n = len(modes[0])
+    actions = [f"leg{int(leg)}" for leg in legs] if commands is None else [format_command(int(c), n) for c in commands]
     lines = [f"Trajectory {planner.upper()}:"]
-    for t, leg in enumerate(legs):
+    for t, action in enumerate(actions):
         state = ", ".join(str(int(m)) for m in modes[t])
-        lines.append(f"State: [{state}], Action: leg{int(leg)}")
+        lines.append(f"State: [{state}], Action: {action}")
     lines += ["", "Coordinates:"]
     x0, y0 = float(x[0]), float(y[0])
     lines += [f"({float(xi) - x0:.6f}, {float(yi) - y0:.6f})" for xi, yi in zip(x, y)]
     return "\n".join(lines) + "\n"
 
 
-_STATE_LINE = re.compile(r"^State:\s*\[([0-9,\s]*)\],\s*Action:\s*leg(\d+)\s*$")
+_STATE_LINE = re.compile(r"^State:\s*\[([0-9,\s]*)\],\s*Action:\s*(leg\d+(?:\+leg\d+)*|none)\s*$")
 _COORD_LINE = re.compile(r"^\(\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*\)\s*$")
 
 
 def parse_sequence(text: str, source: str = "sequence.txt") -> dict:
-    """Parse ``sequence.txt`` back: ``planner``, ``states`` (mode lists), ``legs`` and ``coordinates``."""
+    """Parse ``sequence.txt`` back: ``planner``, ``states`` (mode lists), ``commands`` (a list per step
+    of 1-based legs, ``[]`` for ``none``), ``legs`` (the leg of each step, or ``None`` when some
+    step is not exactly one leg) and ``coordinates``."""
     lines = text.splitlines()
     if not lines or not lines[0].startswith("Trajectory ") or not lines[0].endswith(":"):
         raise WalkerInputError(f"{source}:1: expected a 'Trajectory NAME:' line")
     planner = lines[0][len("Trajectory "):-1]
-    states, legs, coords = [], [], []
+    states, commands, coords = [], [], []
     i = 1
     while i < len(lines) and lines[i].strip():
         m = _STATE_LINE.match(lines[i].strip())
         if m is None:
-            raise WalkerInputError(f"{source}:{i + 1}: expected 'State: [...], Action: legK'")
+            raise WalkerInputError(f"{source}:{i + 1}: expected 'State: [...], Action: legK' (or leg1+leg2, none)")
         states.append([int(v) for v in m.group(1).split(",") if v.strip()])
-        legs.append(int(m.group(2)))
+        action = m.group(2)
+        commands.append([] if action == "none" else [int(a[3:]) for a in action.split("+")])
         i += 1
     i += 1
     if i >= len(lines) or lines[i].strip() != "Coordinates:":
@@ -116,18 +124,24 @@ def parse_sequence(text: str, source: str = "sequence.txt") -> dict:
         if m is None:
             raise WalkerInputError(f"{source}:{j + 1}: expected '(x, y)'")
         coords.append((float(m.group(1)), float(m.group(2))))
-    return {"planner": planner, "states": states, "legs": legs, "coordinates": coords}
+    legs = [c[0] for c in commands] if all(len(c) == 1 for c in commands) else None
+    return {"planner": planner, "states": states, "commands": commands, "legs": legs, "coordinates": coords}
 
 
 # -- coordinates.csv -------------------------------------------------------------------------------
 
-def format_coordinates_csv(legs, x, y, theta, gait_states) -> str:
+def format_coordinates_csv(legs, x, y, theta, gait_states, commands=None, n: int | None = None) -> str:
     """One row per state t = 0..T: ``step, x, y, theta, gait_state, commanded_leg`` (the leg of step t;
-    0 on row 0). Coordinates are absolute, at full precision."""
-    rows = ["step,x,y,theta,gait_state,commanded_leg"]
+    0 on row 0). Coordinates are absolute, at full precision. With joint ``commands`` (bitmasks of
+    ``n`` cirri) the last column is ``command`` instead: the legs of step t joined by ``+``
+    (``1+2+5``), ``0`` for none and on row 0."""
+    last = "commanded_leg" if commands is None else "command"
+    cells = [str(int(v)) for v in legs] if commands is None else \
+        ["+".join(map(str, command_legs(int(c), n))) or "0" for c in commands]
+    rows = [f"step,x,y,theta,gait_state,{last}"]
     for t in range(len(x)):
-        leg = int(legs[t - 1]) if t > 0 else 0
-        rows.append(f"{t},{float(x[t])!r},{float(y[t])!r},{float(theta[t])!r},{int(gait_states[t])},{leg}")
+        what = cells[t - 1] if t > 0 else "0"
+        rows.append(f"{t},{float(x[t])!r},{float(y[t])!r},{float(theta[t])!r},{int(gait_states[t])},{what}")
     return "\n".join(rows) + "\n"
 
 
@@ -145,9 +159,14 @@ def load_result(path: str | Path) -> dict:
     def numbers(v) -> bool:
         return isinstance(v, list) and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)
 
-    if not isinstance(data["legs"], list) or not all(isinstance(v, int) and not isinstance(v, bool)
-                                                     for v in data["legs"]):
+    if "legs" not in data and "commands" not in data:
+        raise WalkerInputError(f"{path}: missing key 'commands' (or 'legs')")
+    if "legs" in data and (not isinstance(data["legs"], list) or not all(
+            isinstance(v, int) and not isinstance(v, bool) for v in data["legs"])):
         raise WalkerInputError(f"{path}: 'legs' must be a list of integers")
+    if "commands" in data and (not isinstance(data["commands"], list) or not all(
+            isinstance(c, list) for c in data["commands"])):
+        raise WalkerInputError(f"{path}: 'commands' must be a list with one list of legs per step")
     for key in ("x", "y", "theta"):
         if not numbers(data[key]):
             raise WalkerInputError(f"{path}: {key!r} must be a list of numbers")
@@ -157,6 +176,20 @@ def load_result(path: str | Path) -> dict:
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
         raise WalkerInputError(f"{path}: 'seed' must be an integer or null")
     return data
+
+
+def result_commands(result: dict, n: int, source: str = "result.json") -> list[int]:
+    """A loaded result's commands as bitmasks (from ``commands``, or ``legs`` in older files); a
+    file holding both must have them agree."""
+    try:
+        if "commands" not in result:
+            return commands_from_legs(result["legs"], n)
+        commands = commands_from_lists(result["commands"], n, "'commands'")
+        if "legs" in result and commands_from_legs(result["legs"], n) != commands:
+            raise WalkerInputError("'legs' and 'commands' disagree")
+        return commands
+    except WalkerInputError as exc:
+        raise WalkerInputError(f"{source}: {exc}") from None
 
 
 def result_path(path: str | Path) -> Path:
@@ -169,10 +202,12 @@ def replay_result(path: str | Path):
     """Load a ``result.json`` (or the folder holding it) and re-simulate it: ``(result, geometry,
     params, states)``.
 
-    ``states`` is the (T+1, S) array of :func:`walker.model.simulate_states`. The replayed centre
+    ``states`` is the (T+1, S) array of :func:`walker.model.simulate_states` (one-leg files) or
+    :func:`walker.commands.simulate_commands` (joint commands, no ``legs``). The replayed centre
     must match the stored ``x`` to 1e-9 (relative for large values), else the file was made by
     another model; every problem raises :class:`WalkerInputError` naming the file.
     """
+    from walker.commands import simulate_commands
     from walker.model import simulate_states
     from walker.params import WalkerParams
 
@@ -183,13 +218,17 @@ def replay_result(path: str | Path):
         params = WalkerParams(**result["params"])
     except (TypeError, WalkerInputError) as exc:
         raise WalkerInputError(f"{path}: 'params': {exc}") from None
+    commands = result_commands(result, geometry.n_cirri, str(path))
     try:
-        states = simulate_states(result["legs"], geometry, params, seed=result["seed"])
+        if "legs" in result:
+            states = simulate_states(result["legs"], geometry, params, seed=result["seed"])
+        else:
+            states = simulate_commands(commands, geometry, params, seed=result["seed"])
     except WalkerInputError as exc:
         raise WalkerInputError(f"{path}: {exc}") from None
     stored = np.asarray(result["x"], dtype=np.float64)
     if stored.shape[0] != states.shape[0]:
-        raise WalkerInputError(f"{path}: 'x' holds {stored.shape[0]} values but the {len(result['legs'])} legs "
+        raise WalkerInputError(f"{path}: 'x' holds {stored.shape[0]} values but the {len(commands)} commands "
                                f"give {states.shape[0]} states")
     replayed = states[:, 0]
     err = np.abs(replayed - stored)
@@ -205,14 +244,12 @@ def replay_result(path: str | Path):
 
 
 def replayed_trajectory(result: dict, states: np.ndarray):
-    """The :class:`walker.model.Trajectory` of a replayed result (``states`` from :func:`replay_result`)."""
-    from walker import layout
+    """The :class:`walker.model.Trajectory` of a replayed result (``states`` from :func:`replay_result`);
+    its ``legs`` are 0 on steps that are not exactly one leg (as :class:`gait_search.plan.Plan`'s)."""
     from walker.model import Trajectory
 
-    n = layout.n_cirri_of(states.shape[1])
-    modes = layout.block(states, layout.MODE, n).astype(np.uint8)
-    return Trajectory(np.asarray(result["legs"], dtype=np.int64), states[:, layout.CX].copy(),
-                      states[:, layout.CY].copy(), states[:, layout.THETA].copy(), modes)
+    legs = result["legs"] if "legs" in result else [c[0] if len(c) == 1 else 0 for c in result["commands"]]
+    return Trajectory.from_states(states, legs)
 
 
 def result_geometry(result: dict, source: str = "result.json") -> Geometry:
@@ -231,9 +268,28 @@ def geometry_record(geometry: Geometry) -> dict:
 
 # -- writing a plan's folder ----------------------------------------------------------------------
 
+def plan_commands(plan: Plan) -> list[int]:
+    """A plan's commands as bitmasks (one-leg plans hold only ``legs``)."""
+    if plan.commands is not None:
+        return [int(c) for c in plan.commands]
+    return commands_from_legs(plan.legs, plan.problem.n_cirri)
+
+
+def plan_one_leg(plan: Plan) -> list[int] | None:
+    """The legs of a plan whose every command is one leg (as today's files write them), else None:
+    such a plan's files are exactly the one-leg ones."""
+    if plan.commands is None:
+        return [int(v) for v in plan.legs]
+    return one_leg_view(plan.commands, plan.problem.n_cirri)
+
+
 def plan_record(plan: Plan, beam_best: float | None = None) -> dict:
-    """The ``result.json`` object of a plan."""
+    """The ``result.json`` object of a plan: ``commands`` always (a list per step of 1-based legs,
+    ``[]`` for none), ``legs`` only when every command is exactly one leg."""
     traj, problem = plan.trajectory, plan.problem
+    one_leg = plan_one_leg(plan)
+    commanded = {"legs": one_leg} if one_leg is not None else {}
+    commanded["commands"] = commands_as_lists(plan_commands(plan), problem.n_cirri)
     return {
         "planner": plan.planner,
         "settings": plan.settings,
@@ -241,7 +297,7 @@ def plan_record(plan: Plan, beam_best: float | None = None) -> dict:
         "version": walker.__version__,
         "search_seconds": plan.search_seconds,
         "steps": int(len(plan.legs)),
-        "legs": [int(v) for v in plan.legs],
+        **commanded,
         "distance_x": traj.distance_x,
         "x": io.as_float_list(traj.x),
         "y": io.as_float_list(traj.y),
@@ -276,16 +332,18 @@ def write_plan(plan: Plan, out_dir: str | Path, *, animation: bool = True, fps: 
     out = Path(out_dir)
     traj = plan.trajectory
     record = plan_record(plan, beam_best)
+    joint = None if plan_one_leg(plan) is not None else plan_commands(plan)  # None: the one-leg files
     planned = ["result.json", "sequence.txt", "coordinates.csv", "analysis.json", "trajectory.png",
                "gait_diagram.png"] + (["animation.gif"] if animation else [])
     paths: dict[str, Path] = {}
     try:
         paths["result"] = io.write_json(out / "result.json", record)
         paths["sequence"] = io.write_text(out / "sequence.txt",
-                                          format_sequence(plan.planner, plan.legs, traj.modes, traj.x, traj.y))
+                                          format_sequence(plan.planner, plan.legs, traj.modes, traj.x, traj.y,
+                                                          joint))
         paths["coordinates"] = io.write_text(out / "coordinates.csv",
                                              format_coordinates_csv(plan.legs, traj.x, traj.y, traj.theta,
-                                                                    record["gait_states"]))
+                                                                    record["gait_states"], joint, plan.problem.n_cirri))
         paths["analysis"] = io.write_json(out / "analysis.json", analyze_plan(plan))
         draw_plan(plan, out, animation=animation, fps=fps, progress=progress, written=paths)
     except KeyboardInterrupt:
@@ -304,19 +362,25 @@ def draw_plan(plan: Plan, out: Path, *, animation: bool = True, fps: int = 10, p
     """The pictures of a plan: trajectory, gait diagram and (optionally) the animation, added to
     ``written`` (and returned) one by one, so an interrupted caller knows which exist."""
     from walker import render
+    from walker.commands import simulate_commands
     from walker.model import simulate_states
 
     problem = plan.problem
     paths = {} if written is None else written
-    states = simulate_states(plan.legs, problem.geometry, problem.params, seed=plan.seed)
+    if plan.commands is None:
+        states = simulate_states(plan.legs, problem.geometry, problem.params, seed=plan.seed)
+        drawn = {"legs": plan.legs}
+    else:
+        states = simulate_commands(plan.commands, problem.geometry, problem.params, seed=plan.seed)
+        drawn = {"commands": commands_as_lists(plan.commands, problem.n_cirri)}
     title = result_title(plan.planner, len(plan.legs), plan.distance_x)
     paths["trajectory"] = render.save_trajectory_png(states, problem.geometry, out / "trajectory.png",
-                                                     legs=plan.legs, title=title)
+                                                     title=title, **drawn)
     paths["gait_diagram"] = render.save_gait_diagram(plan.trajectory.modes, out / "gait_diagram.png",
-                                                     legs=plan.legs, geometry=problem.geometry, title=title)
+                                                     geometry=problem.geometry, title=title, **drawn)
     if animation:
-        paths["animation"] = render.save_animation(states, problem.geometry, out / "animation.gif", legs=plan.legs,
-                                                   fps=fps, title=title, progress=progress)
+        paths["animation"] = render.save_animation(states, problem.geometry, out / "animation.gif", fps=fps,
+                                                   title=title, progress=progress, **drawn)
     return paths
 
 

@@ -95,12 +95,33 @@ def test_mcts_is_deterministic_per_seed_and_seeds_differ():
     assert len(others) > 1
 
 
+BEAM_BEST_20 = 2.6453553883831944  # widths 3000 and 10000; the reference table now holds a better MCTS gait
+
+
+def test_best_known_gaits_replay_legally_to_their_entries():
+    from gait_search.reference import BEST_GAITS
+
+    rules = Problem.make(1).rules  # the study's rules, which the table is for
+    for steps, legs in BEST_GAITS.items():
+        traj = simulate(list(legs))
+        assert len(legs) == steps and traj.distance_x == BEST_KNOWN[steps]
+        prev = None
+        for t, leg in enumerate(legs):
+            assert rules.is_legal(traj.gait_states[t], prev, leg, 14), (steps, t, leg)
+            prev = leg
+
+
 def test_default_mcts_is_near_the_best_known_gait():
     # a regression guard on three fixed seeds; the 10-seed figure is in benchmarks/bench_search.py
     problem = Problem.make(20)
-    d = [mcts_plan(problem, None, s).distance_x for s in range(3)]
-    assert np.mean(d) >= 0.99 * BEST_KNOWN[20]
-    assert max(d) <= BEST_KNOWN[20] + 1e-9
+    plans = [mcts_plan(problem, None, s) for s in range(3)]
+    d = [p.distance_x for p in plans]
+    assert np.mean(d) >= 0.999 * BEAM_BEST_20  # the issue's bar: 99.9% of the wide beams' 2.6454
+    # the fortified search can beat the wide beam's gait (2.6479 > 2.6454): then it must be a real,
+    # legal gait, its distance that of the simulator
+    for plan in plans:
+        assert_obeys(plan, problem.rules)
+        assert simulate(plan.legs, problem.geometry, problem.params).distance_x == plan.distance_x
 
 
 def test_beam_reaches_the_best_known_20_step_gait():
@@ -330,6 +351,8 @@ def test_default_output_folders_are_new_each_time(tmp_path, capsys, monkeypatch)
     (["mcts", "--time-budget", "0"], "time budget"),
     (["mcts", "--leaf", "oracle"], "leaf"),
     (["mcts", "--gamma", "1.5"], "gamma"),
+    (["mcts", "--plan-completion", "maybe"], "plan completion"),
+    (["mcts", "--candidates", "-1"], "candidates"),
     (["beam", "--width", "0"], "width"),
     (["greedy", "--score", "psychic"], "score"),
     (["annealing", "--steps", "5"], "annealing"),

@@ -60,8 +60,9 @@ def format_command(command: int, n: int) -> str:
 
 def parse_commands(text: str, n: int, what: str = "--legs") -> list[int]:
     """``"5+6+7,4,0,1+2"`` -> command bitmasks: ``,`` (or white space) separates steps, ``+`` joins the
-    legs of one step, ``0``/``-``/``none`` is a step without a command. An empty field (``12,,3``)
-    is refused: it is a typo, not a command."""
+    legs of one step, ``0``/``-``/``none`` is a step without a command. An empty field (``12,,3``,
+    ``,12``) is refused: it is a typo, not a command. One trailing comma is allowed (``12,3,``, as
+    files written one line per group of steps end), like the one-leg lists always allowed it."""
     fields = text.replace(",", " , ").split()
     steps, expect_value = [], True
     for token in fields:
@@ -73,7 +74,7 @@ def parse_commands(text: str, n: int, what: str = "--legs") -> list[int]:
             continue
         steps.append(_parse_step(token, n, what))
         expect_value = False
-    if steps and expect_value:
+    if steps and expect_value and not text.rstrip().endswith(","):
         raise WalkerInputError(f"{what}: empty step at the end of {text.strip()!r}")
     if not steps:
         raise WalkerInputError(f"{what}: no command given")
@@ -90,13 +91,53 @@ def _parse_step(token: str, n: int, what: str) -> int:
         try:
             legs.append(int(part))
         except ValueError:
-            raise WalkerInputError(f"{what}: {part!r} is not a leg number") from None
+            raise WalkerInputError(f"{what}: {part!r} is not an integer (a leg number)") from None
     if 0 in legs:
         raise WalkerInputError(f"{what}: {token!r} joins 0 (no command) with legs")
     try:
         return legs_mask(legs, n)
     except WalkerInputError as exc:
         raise WalkerInputError(f"{what}: {exc}") from None
+
+
+def commands_from_legs(legs, n: int) -> list[int]:
+    """One-leg commands (1-based legs, 0 = none) -> command bitmasks."""
+    return [legs_mask([leg], n) if int(leg) else NO_COMMAND for leg in legs]
+
+
+def commands_as_lists(commands, n: int) -> list[list[int]]:
+    """Command bitmasks -> a list per step of its 1-based legs (``[]`` for none): the JSON form."""
+    return [command_legs(int(c), n) for c in commands]
+
+
+def commands_from_lists(lists, n: int, what: str = "commands") -> list[int]:
+    """The JSON form (a list per step of 1-based legs) -> command bitmasks, checked."""
+    if not isinstance(lists, list):
+        raise WalkerInputError(f"{what} must be a list with one list of legs per step")
+    out = []
+    for t, legs in enumerate(lists):
+        if not isinstance(legs, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in legs):
+            raise WalkerInputError(f"{what}: step {t} must be a list of integer legs")
+        try:
+            out.append(legs_mask(legs, n))
+        except WalkerInputError as exc:
+            raise WalkerInputError(f"{what}: step {t}: {exc}") from None
+    return out
+
+
+def one_leg_view(commands, n: int, allow_empty: bool = False) -> list[int] | None:
+    """The 1-based leg of every step when each command is exactly one leg (or, with
+    ``allow_empty``, at most one: 0 for none); ``None`` when some command is not."""
+    legs = []
+    for c in commands:
+        c = int(c)
+        if c == NO_COMMAND and allow_empty:
+            legs.append(0)
+        elif c and not c & (c - 1):
+            legs.append(n - c.bit_length() + 1)
+        else:
+            return None
+    return legs
 
 
 def draws_per_step(command: int) -> int:

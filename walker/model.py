@@ -40,6 +40,14 @@ class Trajectory:
     def distance_x(self) -> float:
         return float(self.x[-1] - self.x[0])
 
+    @staticmethod
+    def from_states(states: np.ndarray, legs) -> Trajectory:
+        """The trajectory read from (T+1, S) state vectors (:func:`simulate_states`, or
+        :func:`walker.commands.simulate_commands` with ``legs`` 0 where a step is not one leg)."""
+        n = layout.n_cirri_of(states.shape[1])
+        return Trajectory(np.asarray(legs, dtype=np.int64), states[:, CX].copy(), states[:, CY].copy(),
+                          states[:, THETA].copy(), layout.block(states, MODE, n).astype(np.uint8))
+
     @property
     def gait_states(self) -> list[int]:
         from walker.gait import encode

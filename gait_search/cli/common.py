@@ -130,6 +130,9 @@ _RULES = {
     "repeat": (Annotated[bool, typer.Option(
         "--allow-repeat/--no-repeat", help="Gait rule: may the same leg be commanded twice in a row?",
         rich_help_panel="Gait rules")], False),
+    "max_legs": (Annotated[int, typer.Option(
+        help="Gait rule: at most this many cirri commanded in one step (1 = the study's one leg per step; "
+             "K > 1 allows joint commands, and the empty command, 1..N).", rich_help_panel="Gait rules")], 1),
 }
 
 
@@ -139,10 +142,31 @@ def build_rules(values: dict) -> dict:
 
     if values["min_attached"] < 0:
         raise WalkerInputError(f"--min-attached must be >= 0, not {values['min_attached']}")
-    return {"rules": GaitRules(values["min_attached"], not values["repeat"])}
+    if values["max_legs"] < 1:
+        raise WalkerInputError(f"--max-legs must be >= 1, not {values['max_legs']}")
+    return {"rules": GaitRules(values["min_attached"], not values["repeat"], values["max_legs"])}
 
 
-rules_options = _option_group(_RULES, ("rules",), build_rules)
+def check_rules_fit(rules, geometry) -> None:
+    """Refuse rules the layout cannot meet (``--max-legs`` above its number of cirri)."""
+    from walker.errors import WalkerInputError
+
+    if rules.max_legs > geometry.n_cirri:
+        raise WalkerInputError(f"--max-legs must be 1..{geometry.n_cirri} for layout {geometry.name} "
+                               f"({geometry.n_cirri} cirri), not {rules.max_legs}")
+
+
+def rules_options(func):
+    """Add the gait-rule options; the command receives ``rules``. Under ``@physics_options`` the
+    rules are checked against the loaded layout before the command runs."""
+
+    @functools.wraps(func)
+    def checked(*args, **kwargs):
+        if kwargs.get("geometry") is not None:
+            check_rules_fit(kwargs["rules"], kwargs["geometry"])
+        return func(*args, **kwargs)
+
+    return _option_group(_RULES, ("rules",), build_rules)(checked)
 
 
 def parse_int_list(text: str, what: str) -> list[int]:

@@ -52,7 +52,8 @@ def render(
     t0 = time.perf_counter()
     try:
         with progress_bar(f"rendering {out.name}", total=T + 1) as update:
-            save_animation(states, geometry, out, legs=res["legs"], fps=fps, title=title, progress=update)
+            save_animation(states, geometry, out, commands=res.get("commands"),
+                           legs=None if "commands" in res else res["legs"], fps=fps, title=title, progress=update)
     except OSError as exc:
         raise WalkerInputError(f"--out {out}: cannot write ({exc.strerror or exc})") from None
     except KeyboardInterrupt:  # the file is written atomically: it is whole or absent

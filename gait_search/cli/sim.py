@@ -8,22 +8,29 @@ from typing import Annotated, Optional
 import typer
 
 from gait_search.cli import app
-from gait_search.cli.common import OutputFormat, choice_of, parse_int_list, physics_options
+from gait_search.cli.common import OutputFormat, choice_of, physics_options
 
 
 @app.command()
 @physics_options
 def simulate(
-    legs: Annotated[Optional[str], typer.Option(help="1-based commanded legs, e.g. 12,3,2,14 (0 = no command).")] = None,
-    legs_file: Annotated[Optional[Path], typer.Option(help="Read the legs from a file (commas or whitespace).")] = None,
+    legs: Annotated[Optional[str], typer.Option(
+        help="Commands, one per step: 1-based legs, e.g. 12,3,2,14; '+' joins the legs of one step "
+             "(5+6+7,4,0,1+2); 0 or - is a step without a command.")] = None,
+    legs_file: Annotated[Optional[Path], typer.Option(help="Read the commands from a file (the --legs form; "
+                                                           "commas or whitespace between steps).")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Seed for failed toggles when --p-switch < 1.")] = None,
     format: Annotated[OutputFormat, typer.Option("--format", help="text table or one JSON object.",
                                                  **choice_of(OutputFormat, "the output format"))] = OutputFormat.text,
     *, geometry, params,
 ):
-    """Simulate a command sequence from the initial state (no gait rules: every command is executed)."""
+    """Simulate a command sequence from the initial state (no gait rules: every command is executed).
+
+    JSON keys: ``commands`` (a list per step of 1-based legs, [] for none), ``legs`` (only when no
+    step commands several legs: the leg of each step, 0 for none), ``x, y, theta, modes, distance_x``.
+    """
+    from walker.commands import commands_as_lists, one_leg_view, parse_commands
     from walker.errors import WalkerInputError
-    from walker.model import simulate as run
 
     if (legs is None) == (legs_file is None):
         raise WalkerInputError("give the legs with exactly one of --legs or --legs-file")
@@ -32,33 +39,56 @@ def simulate(
             text = legs_file.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise WalkerInputError(f"--legs-file {legs_file}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
-        seq = parse_int_list(text, str(legs_file))
+        commands = parse_commands(text, geometry.n_cirri, str(legs_file))
     else:
-        seq = parse_int_list(legs, "--legs")
-    traj = run(seq, geometry, params, seed=seed)
+        commands = parse_commands(legs, geometry.n_cirri, "--legs")
+    one_leg = one_leg_view(commands, geometry.n_cirri, allow_empty=True)
+    traj = _simulate(commands, one_leg, geometry, params, seed)
     if format is OutputFormat.json:
-        out = {"legs": traj.legs.tolist(), "x": traj.x.tolist(), "y": traj.y.tolist(), "theta": traj.theta.tolist(),
-               "modes": traj.modes.tolist(), "distance_x": traj.distance_x}
+        out = {"commands": commands_as_lists(commands, geometry.n_cirri)}
+        if one_leg is not None:
+            out["legs"] = one_leg
+        out.update(x=traj.x.tolist(), y=traj.y.tolist(), theta=traj.theta.tolist(), modes=traj.modes.tolist(),
+                   distance_x=traj.distance_x)
         sys.stdout.write(json.dumps(out) + "\n")
         return
     from rich.console import Console
     from rich.table import Table
 
+    from walker.commands import command_legs
     from walker.gait import encode
 
-    table = Table(title=f"{geometry.name}: {len(seq)} steps",
+    table = Table(title=f"{geometry.name}: {len(commands)} steps",
                   caption="x, y: centre (layout units); theta: heading (rad); state: the modes as one integer "
                           "(leg 1 the most significant bit); modes: legs 1..N, 0 = attached, 1 = moving")
-    for name in ("step", "leg", "x", "y", "theta", "state"):
+    for name in ("step", "leg" if one_leg is not None else "command", "x", "y", "theta", "state"):
         table.add_column(name, justify="right", no_wrap=True)
     table.add_column("modes", no_wrap=True, min_width=geometry.n_cirri)  # never cut: one digit per leg
     for t in range(len(traj.x)):
-        leg = str(seq[t - 1]) if t else ""
-        table.add_row(str(t), leg, f"{traj.x[t]:.6f}", f"{traj.y[t]:.6f}", f"{traj.theta[t]:.3e}",
+        if not t:
+            what = ""
+        elif one_leg is not None:
+            what = str(one_leg[t - 1])
+        else:
+            what = "+".join(map(str, command_legs(commands[t - 1], geometry.n_cirri))) or "0"
+        table.add_row(str(t), what, f"{traj.x[t]:.6f}", f"{traj.y[t]:.6f}", f"{traj.theta[t]:.3e}",
                       str(encode(traj.modes[t])), "".join(map(str, traj.modes[t])))
     console = Console()
     console.print(table)
     console.print(f"distance_x = {traj.distance_x:.6f}")
+
+
+def _simulate(commands, one_leg, geometry, params, seed):
+    """One-leg input through :func:`walker.model.simulate` (today's path, bit for bit); joint input
+    through :func:`walker.commands.simulate_commands`."""
+    if one_leg is not None:
+        from walker.model import simulate
+
+        return simulate(one_leg, geometry, params, seed=seed)
+    from walker.commands import simulate_commands
+    from walker.model import Trajectory
+
+    return Trajectory.from_states(simulate_commands(commands, geometry, params, seed=seed), [0] * len(commands))
 
 
 # short table headers (the full names are runs.csv's columns), and what each means

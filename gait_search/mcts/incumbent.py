@@ -71,12 +71,14 @@ def fortify(action, step, visits, reward, value_sum, best_return, states, childr
             use_max, n_candidates, min_attached, no_repeat, rng, incumbent, incumbent_return):
     """Offer the candidates of the ``n_candidates`` best root children (by backed-up value; 0: all)
     against the incumbent ``incumbent[step[root]:]`` worth ``incumbent_return``: each child's best
-    stored path, greedily completed. The best replaces the incumbent in place if it is better.
+    stored path and each of its prefixes, greedily completed (a prefix of length 1 is Bertsekas'
+    one-step rollout of the greedy policy; the whole path is what the window search found). The best replaces the incumbent in place if it is better.
     Returns ``(new incumbent return, whether a candidate replaced it)``.
     """
     t0 = step[root]
     n = children.shape[1]
     work = np.empty_like(incumbent)
+    path = np.empty_like(incumbent)
     scratch = np.empty(states.shape[1])
     trial = np.empty(states.shape[1])
     mask = np.zeros(n, np.bool_)
@@ -95,16 +97,19 @@ def fortify(action, step, visits, reward, value_sum, best_return, states, childr
         depth = 0
         node = children[root, k]
         while node >= 0:
-            work[t0 + depth] = action[node]
+            path[depth] = action[node]
             depth += 1
             node = best_child(visits, reward, value_sum, best_return, children, node, gamma, use_max)
-        value = complete_plan(states[root], t0, horizon, action[root], work, depth, prm, min_attached, no_repeat,
-                              rng, scratch, trial, mask)
-        if value > best + IMPROVEMENT:
-            best = value
-            replaced = True
-            for t in range(t0, horizon):
-                incumbent[t] = work[t]
+        for d in range(depth, 0, -1):  # the whole path, then each shorter prefix: less window-exploiting
+            for i in range(d):
+                work[t0 + i] = path[i]
+            value = complete_plan(states[root], t0, horizon, action[root], work, d, prm, min_attached, no_repeat,
+                                  rng, scratch, trial, mask)
+            if value > best + IMPROVEMENT:
+                best = value
+                replaced = True
+                for t in range(t0, horizon):
+                    incumbent[t] = work[t]
     return best, replaced
 
 

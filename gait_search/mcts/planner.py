@@ -18,6 +18,7 @@ from gait_search.mcts.tree import Tree, grown, new_tree, reroot
 from gait_search.plan import Plan, execute
 from gait_search.rng import make_rng
 
+INCUMBENT_STREAM = 1  # make_rng stream of the incumbent's greedy completions
 TIME_BUDGET_CHUNK = 32  # simulations between two looks at the clock in time-budget mode
 
 
@@ -70,8 +71,9 @@ class Incumbent:
     """The fortified rollout's incumbent plan (:mod:`.incumbent`): a complete command sequence to the
     horizon and its exact return under the model with reliable commands (the most likely outcome)."""
 
-    def __init__(self, problem: Problem, prm: np.ndarray, state: np.ndarray, rng):
-        self.problem, self.rng = problem, rng
+    def __init__(self, problem: Problem, prm: np.ndarray, state: np.ndarray, seed):
+        # its own random stream (greedy ties): the tree's draws stay those of the search without it
+        self.problem, self.rng = problem, make_rng(seed, INCUMBENT_STREAM)
         self.model = prm.copy()
         self.model[PRM_P_SWITCH] = 1.0
         self.legs = np.full(problem.steps, NO_LEG, np.int64)  # 0-based, by absolute step; NO_LEG: greedy
@@ -119,7 +121,9 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
     interrupted = False
     _load_kernels(search.tree, prm, rules, rng)
     t_start = time.perf_counter()
-    incumbent = Incumbent(problem, prm, state, rng) if config.plan_completion == "greedy" else None
+    incumbent = Incumbent(problem, prm, state, seed) if config.plan_completion == "greedy" else None
+    # the fortified search plans for the likely outcome (commands succeed), like the closed-loop beam
+    tree_prm = prm if incumbent is None else incumbent.model
     try:
         for t in range(problem.steps):
             step_start = time.perf_counter()
@@ -128,7 +132,7 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
                 want = chunk if config.time_budget is not None else config.simulations - done
                 search.ensure(want)
                 before = search.n_nodes
-                search.n_nodes = int(simulate(*search.tree, search.n_nodes, 0, want, prm, problem.steps, config.depth,
+                search.n_nodes = int(simulate(*search.tree, search.n_nodes, 0, want, tree_prm, problem.steps, config.depth,
                                               config.exploration, config.gamma, backup_mode, leaf_mode,
                                               config.rollout_depth, rules.min_attached, rules.no_repeat, rng))
                 done += want

@@ -34,3 +34,10 @@ ENV_ID = "walker/Euplotes-v0"
 if ENV_ID not in registry:
     register(id=ENV_ID, entry_point="walker.env:EuplotesEnv", vector_entry_point="walker.env:EuplotesVectorEnv",
              max_episode_steps=None)
+
+# joint commands (issue 9): MultiBinary(N) actions, same observation (walker.env.joint)
+from walker.env.joint import JOINT_ENV_ID, EuplotesJointEnv  # noqa: E402
+
+__all__ += ["JOINT_ENV_ID", "EuplotesJointEnv"]
+if JOINT_ENV_ID not in registry:
+    register(id=JOINT_ENV_ID, entry_point="walker.env:EuplotesJointEnv", max_episode_steps=None)

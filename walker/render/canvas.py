@@ -61,6 +61,25 @@ def check_legs(legs, steps: int, n: int) -> np.ndarray | None:
     return arr
 
 
+def check_commands(legs, commands, steps: int, n: int) -> list[list[int]] | None:
+    """The commanded cirri of every step as lists of 1-based legs (``[]`` = none), or None.
+
+    ``legs`` is the one-leg form ((T,) legs, 0 = none); ``commands`` the joint one (a list per step
+    of 1-based legs, as ``result.json`` writes it). At most one of them may be given.
+    """
+    if commands is None:
+        arr = check_legs(legs, steps, n)
+        return None if arr is None else [[int(v)] if v else [] for v in arr]
+    if legs is not None:
+        raise WalkerInputError("give the commanded cirri as legs or as commands, not both")
+    out = [[int(v) for v in step] for step in commands]
+    if len(out) != steps:
+        raise WalkerInputError(f"commands must hold one command per step ({steps}), not {len(out)}")
+    if any(not 1 <= v <= n for step in out for v in step):
+        raise WalkerInputError(f"commanded legs must lie in 1..{n}")
+    return out
+
+
 def check_positive(value, what: str) -> float:
     """``value`` as a finite float > 0 (``what`` names it in the error)."""
     number = _as_number(value, what)

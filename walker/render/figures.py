@@ -15,7 +15,7 @@ import numpy as np
 
 from walker import layout
 from walker.errors import WalkerInputError
-from walker.render.canvas import (CENTRE, check_legs, check_states, length_label, new_figure, save_figure, trail_box,
+from walker.render.canvas import (CENTRE, check_commands, check_states, length_label, new_figure, save_figure, trail_box,
                                   trail_corners, unit_note)
 from walker.render.style import (ATTACHED_COLOR, BODY_EDGE, BODY_FACE, COMMAND_COLOR, DPI, GRID_COLOR, LABEL_COLOR,
                                  MOVING_COLOR, RULE_COLOR, START_COLOR, SWING_COLOR, TRAIL_COLOR, UNIT)
@@ -32,15 +32,16 @@ GAIT_LEFT_POSITIONS = 0.45  # inches more on the left when the row labels carry 
 LAYOUT_SIZE = (900, 520)  # pixels (W, H)
 
 
-def save_trajectory_png(states, geometry, path, *, legs=None, title=None) -> Path:
+def save_trajectory_png(states, geometry, path, *, legs=None, commands=None, title=None) -> Path:
     """The centre's trail over the gait, at its own zoomed scale, with distance, x and heading vs step.
 
     Top: ``(x - x0, y - y0)`` at equal scale, start and end marked, ``distance_x`` annotated.
-    Bottom: ``x - x0`` and ``theta`` against the step. ``legs`` (T,) is checked and counted only.
+    Bottom: ``x - x0`` and ``theta`` against the step. ``legs`` (T,) or ``commands`` (a list of legs
+    per step) are checked and counted only.
     """
     states = check_states(states, geometry)
     T = states.shape[0] - 1
-    legs = check_legs(legs, T, geometry.n_cirri)
+    given = check_commands(legs, commands, T, geometry.n_cirri)
     fig = new_figure(TRAJECTORY_SIZE)
     gs = fig.add_gridspec(2, 2, height_ratios=(1.25, 1.0), hspace=0.38, wspace=0.28,
                           left=0.09, right=0.97, top=0.86 if title else 0.89, bottom=0.08)
@@ -75,7 +76,10 @@ def save_trajectory_png(states, geometry, path, *, legs=None, title=None) -> Pat
     ax3.set_title("heading", fontsize=10)
     ax3.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3), useMathText=True)
     ax3.grid(True, lw=0.4, color=GRID_COLOR)
-    commands = f"{int(np.count_nonzero(legs))} commands" if legs is not None else ""
+    commands = ""
+    if given is not None:  # joint commands also say how many cirri they moved
+        joint = any(len(c) > 1 for c in given)
+        commands = f"{sum(1 for c in given if c)} commands" + (f" of {sum(map(len, given))} cirri" if joint else "")
     sub = f"layout {geometry.name} ({geometry.n_cirri} cirri)" + (f", {commands}" if commands else "")
     # the title (a planner's) already names the steps; without one, the subtitle does
     fig.suptitle(f"{title}\n{sub}" if title else f"{T} steps; {sub}", fontsize=11)
@@ -108,7 +112,7 @@ def gait_rows(n: int, geometry=None, order: str | None = None) -> np.ndarray:
     return np.lexsort((np.arange(n), -np.asarray(geometry.bases[:, 0], dtype=np.float64)))
 
 
-def save_gait_diagram(modes, path, *, legs=None, names: Sequence[str] | None = None, title=None, geometry=None,
+def save_gait_diagram(modes, path, *, legs=None, commands=None, names: Sequence[str] | None = None, title=None, geometry=None,
                       order: str | None = None) -> Path:
     """The gait diagram: one row per cirrus, a bar while it is attached (stance).
 
@@ -117,6 +121,8 @@ def save_gait_diagram(modes, path, *, legs=None, names: Sequence[str] | None = N
         path: ``*.png`` (or ``.svg``/``.pdf``).
         legs: (T,) 1-based commanded legs (0 = none): step t's command is marked by a red tick on
             the row of that leg at x = t - 0.5, the boundary where the toggle took effect.
+        commands: instead of ``legs``, joint commands (a list per step of 1-based legs): every
+            commanded cirrus of a step gets its tick.
         names: cirrus names (``names[i]`` is leg i+1) for the row labels (default: the geometry's).
         geometry: the layout: rows front to back and their labels name each cirrus's position.
         order: ``"front_to_back"`` (default with a geometry) or ``"leg"`` (leg 1 on top); see
@@ -124,7 +130,7 @@ def save_gait_diagram(modes, path, *, legs=None, names: Sequence[str] | None = N
     """
     m = _check_modes(modes)
     T1, n = m.shape
-    legs = check_legs(legs, T1 - 1, n)
+    commands = check_commands(legs, commands, T1 - 1, n)
     if geometry is not None and geometry.n_cirri != n:
         raise WalkerInputError(f"modes hold {n} cirri, the layout {geometry.n_cirri}")
     if names is None and geometry is not None:
@@ -158,10 +164,11 @@ def save_gait_diagram(modes, path, *, legs=None, names: Sequence[str] | None = N
         ax.broken_barh([(-0.5, T1)], (row - 0.4, 0.8), facecolors=SWING_COLOR, edgecolor="none", zorder=0)
         if runs:
             ax.broken_barh(runs, (row - 0.32, 0.64), facecolors=ATTACHED_COLOR, edgecolor="none", zorder=1)
-    if legs is not None:
-        t = np.flatnonzero(legs) + 1
+    if commands is not None:
+        t = np.array([k + 1 for k, c in enumerate(commands) for _ in c], dtype=np.int64)
+        ticked = np.array([leg for c in commands for leg in c], dtype=np.int64)
         if t.size:
-            ax.plot(t - 0.5, row_of[legs[t - 1] - 1], ls="", marker="|", ms=row_h * 72 * 0.8, mew=2.0,
+            ax.plot(t - 0.5, row_of[ticked - 1], ls="", marker="|", ms=row_h * 72 * 0.8, mew=2.0,
                     color=COMMAND_COLOR, zorder=3)
     ax.set_yticks(range(n))
     ax.set_yticklabels([label(i) for i in rows[::-1]], fontsize=8)
@@ -176,7 +183,7 @@ def save_gait_diagram(modes, path, *, legs=None, names: Sequence[str] | None = N
     ax.set_axisbelow(True)
     handles = [Patch(fc=ATTACHED_COLOR, label="attached (stance)"),
                Patch(fc=SWING_COLOR, ec=RULE_COLOR, label="moving (swing)")]
-    if legs is not None:
+    if commands is not None:
         handles.append(Line2D([], [], ls="", marker="|", ms=8, mew=2.0, color=COMMAND_COLOR, label="commanded"))
     ax.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, fontsize=8, frameon=False,
               borderaxespad=0.2)

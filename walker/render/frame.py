@@ -211,7 +211,8 @@ class FrameRenderer:
             trail: (K, 2) centre positions ``(x - x0, y - y0)`` up to and including this state.
             step: step counter to show.
             distance: ``x - x0`` to show.
-            leg: the 1-based commanded leg of the step that led here (0/None: none) to ring.
+            leg: the 1-based commanded leg of the step that led here (0/None: none) to ring, or the
+                legs of a joint command (a sequence; every one is ringed).
             origin: the start centre ``(x0, y0)`` (default: the layout's centroid, the initial centre).
         """
         n = self.n
@@ -254,10 +255,9 @@ class FrameRenderer:
         self.att.set_data(bx[attached], by[attached])
         self.mov.set_data(bx[moving], by[moving])
         self.tethers.set_segments(self._tether_segments(bx, by, px, py, attached))
-        if leg:
-            self.cmd.set_data([bx[leg - 1]], [by[leg - 1]])
-        else:
-            self.cmd.set_data([], [])
+        ringed = step_legs(leg)
+        idx = [k - 1 for k in ringed]
+        self.cmd.set_data(bx[idx], by[idx])
         self.labels.set_offsets(np.column_stack([bx, by + LABEL_LIFT * 2 * hy]))
 
         # trail panel
@@ -278,8 +278,10 @@ class FrameRenderer:
         dist = (cx - x0) if distance is None else float(distance)
         lines.append(f"x − x0 = {dist:+.6f} {UNIT}")
         lines.append(f"heading θ = {theta:+.2e} rad")
+        names = self.geometry.names
         lines.append(f"moving {int(moving.sum())} of {n} cirri" +
-                     (f"; commanded {self.geometry.names[leg - 1]} (leg {int(leg)})" if leg else ""))
+                     (f"; commanded {names[ringed[0] - 1]} (leg {ringed[0]})" if len(ringed) == 1 else
+                      f"; commanded {len(ringed)}: {'+'.join(names[k - 1] for k in ringed)}" if ringed else ""))
         self.info.set_text("\n".join(lines))
 
     def _tether_segments(self, bx, by, px, py, attached) -> np.ndarray:
@@ -320,12 +322,22 @@ class FrameRenderer:
         self.fig.clear()
 
 
+def step_legs(command) -> list[int]:
+    """A step's commanded cirri as 1-based legs: from one leg (0/None = none) or a sequence of legs."""
+    if command is None:
+        return []
+    if np.ndim(command) == 0:
+        return [int(command)] if int(command) else []
+    return [int(v) for v in command]
+
+
 def draw_frame(renderer: FrameRenderer, states: np.ndarray, t: int, legs=None, x0y0=None) -> None:
-    """Draw frame ``t`` of a trajectory of states (the state after step ``t``) on ``renderer``."""
+    """Draw frame ``t`` of a trajectory of states (the state after step ``t``) on ``renderer``;
+    ``legs[t - 1]`` is step t's leg (0 = none) or its list of legs (a joint command)."""
     if x0y0 is None:
         x0y0 = states[0, CENTRE]
     trail = states[:t + 1, CENTRE] - x0y0
-    leg = int(legs[t - 1]) if legs is not None and t > 0 else None
+    leg = legs[t - 1] if legs is not None and t > 0 else None
     renderer.draw(states[t], trail=trail, step=t, distance=float(states[t, layout.CX] - x0y0[0]), leg=leg,
                   origin=x0y0)
 
@@ -363,14 +375,16 @@ def render_rgb(state, geometry, *, trail=None, step=None, distance=None, size=RG
         distance: ``x - x0`` to show (default: the centre's x minus ``trail[0]``'s, or minus the
             layout's centroid, the initial centre, without a trail).
         size: (W, H) pixels.
-        leg: the 1-based leg commanded in the step that led here, ringed (optional).
+        leg: the 1-based leg commanded in the step that led here, ringed (optional), or a sequence
+            of legs (a joint command).
 
     The figure for a (geometry, size) is created once and reused (a small cache), so repeated calls
     cost only the redraw.
     """
     s = check_states(state, geometry)[-1]
-    if leg is not None and not 0 <= int(leg) <= geometry.n_cirri:
-        raise WalkerInputError(f"leg {leg} does not exist (legs are 1..{geometry.n_cirri})")
+    bad = [k for k in step_legs(leg) if not 1 <= k <= geometry.n_cirri]
+    if bad:
+        raise WalkerInputError(f"leg {bad[0]} does not exist (legs are 1..{geometry.n_cirri})")
     origin = geometry.centroid
     tr = None
     if trail is not None:
@@ -380,5 +394,5 @@ def render_rgb(state, geometry, *, trail=None, step=None, distance=None, size=RG
         tr = tr - origin
     r = _cached_renderer(geometry, size)
     with r.lock:
-        r.draw(s, trail=tr, step=step, distance=distance, leg=int(leg) if leg else None, origin=origin)
+        r.draw(s, trail=tr, step=step, distance=distance, leg=step_legs(leg), origin=origin)
         return r.rgb()

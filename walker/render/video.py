@@ -15,7 +15,7 @@ import numpy as np
 
 from walker import layout
 from walker.errors import WalkerInputError
-from walker.render.canvas import CENTRE, check_legs, check_positive, check_states, trail_corners
+from walker.render.canvas import CENTRE, check_commands, check_positive, check_states, trail_corners
 from walker.render.frame import FrameRenderer, draw_frame
 from walker.render.outline import max_stretch, tether_magnification, tether_tips
 from walker.render.style import (ANIMATION_SIZE, ATTACHED_COLOR, BODY_EDGE, BODY_FACE, COMMAND_COLOR,
@@ -38,7 +38,7 @@ def _ffmpeg_exe() -> str:
     return imageio_ffmpeg.get_ffmpeg_exe()
 
 
-def _animation_renderer(states, geometry, legs, title) -> FrameRenderer:
+def _animation_renderer(states, geometry, commands, title) -> FrameRenderer:
     x0y0 = states[0, CENTRE]
     rel = states[:, CENTRE] - x0y0
     magnify = tether_magnification(geometry, max_stretch(states, geometry.n_cirri))
@@ -47,21 +47,21 @@ def _animation_renderer(states, geometry, legs, title) -> FrameRenderer:
     r = FrameRenderer(geometry, ANIMATION_SIZE, title=title, total_steps=states.shape[0] - 1,
                       thetas=states[:, layout.THETA], full_trail=rel, trail_extent=trail_corners(rel),
                       tether_reach=reach, magnify=magnify)
-    draw_frame(r, states, 0, legs, x0y0)  # sets the (fixed) view before the background is rendered
+    draw_frame(r, states, 0, commands, x0y0)  # sets the (fixed) view before the background is rendered
     r.freeze()
     return r
 
 
-def iter_frames(states, geometry, *, legs=None, title=None, progress=None):
+def iter_frames(states, geometry, *, legs=None, commands=None, title=None, progress=None):
     """Yield the T+1 animation frames of ``states`` as (H, W, 3) uint8 arrays."""
     states = check_states(states, geometry)
-    legs = check_legs(legs, states.shape[0] - 1, geometry.n_cirri)
-    r = _animation_renderer(states, geometry, legs, title)
+    commands = check_commands(legs, commands, states.shape[0] - 1, geometry.n_cirri)
+    r = _animation_renderer(states, geometry, commands, title)
     total = states.shape[0]
     x0y0 = states[0, CENTRE]
     try:
         for t in range(total):
-            draw_frame(r, states, t, legs, x0y0)
+            draw_frame(r, states, t, commands, x0y0)
             yield r.rgb()
             if progress is not None:
                 progress(t + 1, total)
@@ -69,7 +69,7 @@ def iter_frames(states, geometry, *, legs=None, title=None, progress=None):
         r.close()
 
 
-def save_animation(states, geometry, path, *, legs=None, fps=10, title=None,
+def save_animation(states, geometry, path, *, legs=None, commands=None, fps=10, title=None,
                    progress: Callable[[int, int], None] | None = None) -> Path:
     """Write the animation of a trajectory: exactly T+1 frames, frame t = the state after step t.
 
@@ -79,6 +79,8 @@ def save_animation(states, geometry, path, *, legs=None, fps=10, title=None,
         path: ``*.gif`` (Pillow; byte-identical for the same input) or ``*.mp4`` (H.264 through the
             ffmpeg binary of imageio-ffmpeg).
         legs: (T,) 1-based commanded legs (0 = none): the commanded cirrus of each step is ringed.
+        commands: instead of ``legs``, joint commands: a list per step of 1-based legs (``[]`` =
+            none); every commanded cirrus of a step is ringed.
         fps: frames per second (> 0).
         title: text at the top of every frame.
         progress: called as ``progress(done, total)`` after each frame.
@@ -92,12 +94,12 @@ def save_animation(states, geometry, path, *, legs=None, fps=10, title=None,
         raise WalkerInputError(f"{path}: an animation is a .gif or .mp4 file, not {path.suffix or 'no suffix'!r}")
     fps = check_positive(fps, "fps")
     states = check_states(states, geometry)
-    check_legs(legs, states.shape[0] - 1, geometry.n_cirri)
+    commands = check_commands(legs, commands, states.shape[0] - 1, geometry.n_cirri)
     if suffix == ".mp4":
         _ffmpeg_exe()  # fail before rendering anything
     from walker.io import atomic_path
 
-    frames = iter_frames(states, geometry, legs=legs, title=title, progress=progress)
+    frames = iter_frames(states, geometry, commands=commands, title=title, progress=progress)
     with atomic_path(path) as tmp:
         if suffix == ".gif":
             _write_gif(frames, tmp, fps)

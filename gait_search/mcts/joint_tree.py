@@ -1,0 +1,310 @@
+"""Joint-command MCTS, part 1: the growable tree, the per-leg proposal and the legality projection.
+
+A joint command is an N-bit mask (:mod:`walker.commands`, leg 1 the most significant bit), so a
+node has up to 2^N children: far too many to tabulate. The tree therefore stores children as a
+growable list per node (``first_child`` / ``next_sibling`` arrays): a node holds only the children
+progressive widening has let it sample, about ``PW_K * visits^PW_ALPHA`` of them.
+
+Children are sampled from a *proposal*, a factorised per-leg Bernoulli distribution as in Sampled
+MuZero (Hubert et al. 2021): leg i is in the sample with probability ``sigmoid(delta_i / tau)``
+(clipped to ``[P_FLOOR, 1 - P_FLOOR]``), where ``delta_i`` is the lag-aware marginal gain of
+toggling leg i alone (its step plus the ``LAG`` committed steps, against the empty command). The
+marginals are computed once per node (N + 1 short evaluations) and cached in ``deltas``. A sample is
+then *projected* to legality (:func:`project`): legs of the previous command are dropped (no
+repeat), a missing attachment is made up by the best attach or by dropping the worst release
+(whichever the additive model prefers), and the worst legs are dropped down to ``max_legs``.
+The proposal's mode, every leg with a positive marginal, projected, is the lag-aware joint greedy
+command (:func:`greedy_command`), and every node's first child.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from walker.layout import LAG
+from walker.params import PRM_P_SWITCH
+from walker.physics import command_legal, committed_gain, gait_state_of, n_cirri_of, popcount, step_command_inplace
+from gait_search.joint import leg_mask
+from gait_search.rng import uniform
+
+NO_NODE = -1  # an empty link (no parent, child or sibling)
+NO_COMMAND = -1  # "no command chosen": 0 is a command (the empty one)
+# progressive widening (seed 001): a node may hold ceil(PW_K * max(visits, 1)^PW_ALPHA) children
+PW_K, PW_ALPHA = 1.0, 0.5
+P_FLOOR = 0.04  # every allowed leg keeps this much probability: the marginal misjudges attaching
+TEMPERATURE = 0.5  # tau, in units of the mean |marginal| at the node
+DUPLICATE_LIMIT = 16  # samples that repeat a child before a node stops widening
+# a node's widening state
+OPEN, SATURATED, DEAD = 0, 1, 2
+
+
+class JointTree(NamedTuple):
+    """The arrays of a joint-command search tree (M nodes; row i describes node i).
+
+    Attributes:
+        parent, first_child, next_sibling: (M,) int64 links (``NO_NODE``: none).
+        action: (M,) int64 command (bitmask) into the node (the root: the previous command).
+        step: (M,) int64 commands executed since the episode start.
+        visits, n_children, duplicates, widening: (M,) int64 simulations through it, children
+            held, samples that repeated a child, ``OPEN`` / ``SATURATED`` / ``DEAD``.
+        reward, value_sum, best_return: (M,) float64 as in :class:`gait_search.mcts.tree.Tree`.
+        has_deltas: (M,) int64 whether ``deltas`` of the node are computed.
+        states: (M, S) float64 snapshots; deltas: (M, N) float64 per-leg marginal gains.
+    """
+
+    parent: np.ndarray
+    first_child: np.ndarray
+    next_sibling: np.ndarray
+    action: np.ndarray
+    step: np.ndarray
+    visits: np.ndarray
+    n_children: np.ndarray
+    duplicates: np.ndarray
+    widening: np.ndarray
+    has_deltas: np.ndarray
+    reward: np.ndarray
+    value_sum: np.ndarray
+    best_return: np.ndarray
+    states: np.ndarray
+    deltas: np.ndarray
+
+
+def empty_joint_tree(capacity: int, state_size: int, n: int) -> JointTree:
+    ints = [np.zeros(capacity, np.int64) for _ in range(10)]
+    floats = [np.zeros(capacity) for _ in range(3)]
+    return JointTree(*ints, *floats, np.empty((capacity, state_size)), np.empty((capacity, n)))
+
+
+def new_joint_tree(s0: np.ndarray, step0: int, capacity: int, previous_command: int) -> JointTree:
+    tree = empty_joint_tree(capacity, s0.shape[0], n_cirri_of(s0.shape[0]))
+    tree.states[0] = s0
+    init_joint_node(*tree, 0, NO_NODE, previous_command, step0, 0.0)
+    return tree
+
+
+def grown_joint(tree: JointTree, n_nodes: int, capacity: int) -> JointTree:
+    """A copy with room for ``capacity`` nodes, the first ``n_nodes`` rows kept."""
+    out = []
+    for a in tree:
+        b = np.empty((capacity,) + a.shape[1:], a.dtype)
+        b[:n_nodes] = a[:n_nodes]
+        out.append(b)
+    return JointTree(*out)
+
+
+@njit(cache=True)
+def init_joint_node(parent, first_child, next_sibling, action, step, visits, n_children, duplicates, widening,
+                    has_deltas, reward, value_sum, best_return, states, deltas, idx, from_node, command, t, gain):
+    """Fill row ``idx`` (its state already in place), reached from ``from_node`` by ``command``."""
+    parent[idx] = from_node
+    first_child[idx] = NO_NODE
+    next_sibling[idx] = NO_NODE
+    action[idx] = command
+    step[idx] = t
+    visits[idx] = 0
+    n_children[idx] = 0
+    duplicates[idx] = 0
+    widening[idx] = OPEN
+    has_deltas[idx] = 0
+    reward[idx] = gain
+    value_sum[idx] = 0.0
+    best_return[idx] = -np.inf
+
+
+@njit(cache=True)
+def joint_step(s, command, prm, rng, us):
+    """One search step with ``command``: failed toggles drawn from the planner's ``rng`` (one uniform
+    per commanded leg, in leg order, as the world draws them); ``us`` is (N,) scratch."""
+    k = popcount(command)
+    for j in range(max(k, 1)):
+        us[j] = 0.0 if prm[PRM_P_SWITCH] >= 1.0 else uniform(rng)
+    return step_command_inplace(s, command, us, prm)
+
+
+@njit(cache=True)
+def lagged_score(s, command, prm, t, horizon, trial, zeros):
+    """The step's gain with ``command`` (toggles succeeding) plus the committed gain up to ``LAG``
+    steps ahead (clipped to the horizon): what the command is worth to a lag-aware greedy."""
+    trial[:] = s
+    return step_command_inplace(trial, command, zeros, prm) + committed_gain(trial, prm, min(LAG, horizon - t - 1))
+
+
+@njit(cache=True)
+def marginals_into(s, prm, t, horizon, previous_command, no_repeat, out, trial, zeros):
+    """``out[i]``: the lagged score of toggling leg i alone minus that of the empty command
+    (``-inf`` for a leg the no-repeat rule forbids)."""
+    n = out.shape[0]
+    base = lagged_score(s, np.int64(0), prm, t, horizon, trial, zeros)
+    for i in range(n):
+        if no_repeat and previous_command & leg_mask(i, n):
+            out[i] = -np.inf
+        else:
+            out[i] = lagged_score(s, leg_mask(i, n), prm, t, horizon, trial, zeros) - base
+
+
+@njit(cache=True)
+def project(gait, command, previous_command, deltas, min_attached, no_repeat, max_legs):
+    """The legal command nearest ``command`` by the marginals ``deltas``, or ``NO_COMMAND``.
+
+    Drops the previous command's legs (no repeat); while too few cirri would stay attached, adds
+    the best attach (a moving leg) if it and the worst release in the command gain together, else
+    drops that release; then drops the worst legs down to ``max_legs`` (a release first: dropping
+    it never costs an attachment).
+    """
+    n = deltas.shape[0]
+    if no_repeat:
+        command &= ~previous_command
+    attached = n - popcount(gait ^ command)
+    while attached < min_attached:
+        worst_release, best_attach = -1, -1
+        for i in range(n):
+            b = leg_mask(i, n)
+            if command & b:
+                if not gait & b and (worst_release < 0 or deltas[i] < deltas[worst_release]):
+                    worst_release = i
+            elif gait & b and not (no_repeat and previous_command & b):
+                if best_attach < 0 or deltas[i] > deltas[best_attach]:
+                    best_attach = i
+        if best_attach >= 0 and (worst_release < 0 or deltas[worst_release] + deltas[best_attach] > 0):
+            command |= leg_mask(best_attach, n)
+        elif worst_release >= 0:
+            command &= ~leg_mask(worst_release, n)
+        else:
+            return NO_COMMAND
+        attached += 1
+    while popcount(command) > max_legs:
+        worst = -1
+        for i in range(n):
+            b = leg_mask(i, n)
+            # an attach may go only while the attachment minimum survives it
+            if command & b and (not gait & b or attached > min_attached):
+                releasing = not gait & b
+                if worst < 0:
+                    worst = i
+                else:
+                    worst_releasing = not gait & leg_mask(worst, n)
+                    if (releasing and not worst_releasing) or (releasing == worst_releasing
+                                                               and deltas[i] < deltas[worst]):
+                        worst = i
+        if worst < 0:
+            return NO_COMMAND
+        if gait & leg_mask(worst, n):
+            attached -= 1
+        command &= ~leg_mask(worst, n)
+    if command_legal(gait, n, command, previous_command, min_attached, no_repeat, max_legs):
+        return command
+    return NO_COMMAND
+
+
+@njit(cache=True)
+def greedy_command(gait, previous_command, deltas, min_attached, no_repeat, max_legs):
+    """The proposal's mode: every leg with a positive marginal, projected (the empty command if that
+    fails and it is legal; ``NO_COMMAND`` if neither is)."""
+    n = deltas.shape[0]
+    command = np.int64(0)
+    for i in range(n):
+        if deltas[i] > 0:
+            command |= leg_mask(i, n)
+    out = project(gait, command, previous_command, deltas, min_attached, no_repeat, max_legs)
+    if out == NO_COMMAND and command_legal(gait, n, np.int64(0), previous_command, min_attached, no_repeat,
+                                           max_legs):
+        return np.int64(0)
+    return out
+
+
+@njit(cache=True)
+def sample_command(gait, previous_command, deltas, min_attached, no_repeat, max_legs, rng):
+    """A command drawn from the per-leg Bernoulli proposal, projected (``NO_COMMAND`` if none)."""
+    n = deltas.shape[0]
+    scale = 0.0
+    finite = 0
+    for i in range(n):
+        if deltas[i] > -np.inf:
+            scale += abs(deltas[i])
+            finite += 1
+    tau = TEMPERATURE * max(scale / max(finite, 1), 1e-300)
+    command = np.int64(0)
+    for i in range(n):
+        if deltas[i] == -np.inf:
+            continue
+        z = max(-50.0, min(50.0, deltas[i] / tau))
+        p = min(1.0 - P_FLOOR, max(P_FLOOR, 1.0 / (1.0 + math.exp(-z))))
+        if uniform(rng) < p:
+            command |= leg_mask(i, n)
+    return project(gait, command, previous_command, deltas, min_attached, no_repeat, max_legs)
+
+
+@njit(cache=True)
+def ensure_deltas(has_deltas, step, action, states, deltas, node, prm, horizon, no_repeat, trial, zeros):
+    if not has_deltas[node]:
+        marginals_into(states[node], prm, step[node], horizon, action[node], no_repeat, deltas[node], trial, zeros)
+        has_deltas[node] = 1
+
+
+@njit(cache=True)
+def child_with(first_child, next_sibling, action, node, command):
+    """The child of ``node`` reached by ``command``, or ``NO_NODE``."""
+    c = first_child[node]
+    while c != NO_NODE:
+        if action[c] == command:
+            return c
+        c = next_sibling[c]
+    return NO_NODE
+
+
+@njit(cache=True)
+def widening_allows(visits, n_children, node):
+    """Progressive widening: room for another child at ``node``'s visit count."""
+    return n_children[node] < math.ceil(PW_K * max(visits[node], 1) ** PW_ALPHA)
+
+
+@njit(cache=True)
+def reroot_joint(parent, first_child, next_sibling, action, step, visits, n_children, duplicates, widening,
+                 has_deltas, reward, value_sum, best_return, states, deltas, new_root,
+                 o_parent, o_first_child, o_next_sibling, o_action, o_step, o_visits, o_n_children, o_duplicates,
+                 o_widening, o_has_deltas, o_reward, o_value_sum, o_best_return, o_states, o_deltas):
+    """Copy the subtree below ``new_root`` into the ``o_*`` arrays (breadth first, new root 0),
+    statistics unchanged (they are measured from each node onward). Returns the node count."""
+    queue = np.empty(parent.shape[0], np.int64)
+    queue[0] = new_root
+    head, tail = 0, 1
+    o_parent[0] = NO_NODE
+    while head < tail:
+        old = queue[head]
+        o_action[head] = action[old]
+        o_step[head] = step[old]
+        o_visits[head] = visits[old]
+        o_n_children[head] = n_children[old]
+        o_duplicates[head] = duplicates[old]
+        o_widening[head] = widening[old]
+        o_has_deltas[head] = has_deltas[old]
+        o_reward[head] = reward[old]
+        o_value_sum[head] = value_sum[old]
+        o_best_return[head] = best_return[old]
+        o_states[head] = states[old]
+        o_deltas[head] = deltas[old]
+        o_first_child[head] = NO_NODE
+        previous = NO_NODE
+        c = first_child[old]
+        while c != NO_NODE:  # children keep their order; their rows follow in the queue
+            queue[tail] = c
+            o_parent[tail] = head
+            o_next_sibling[tail] = NO_NODE
+            if previous == NO_NODE:
+                o_first_child[head] = tail
+            else:
+                o_next_sibling[previous] = tail
+            previous = tail
+            tail += 1
+            c = next_sibling[c]
+        head += 1
+    o_next_sibling[0] = NO_NODE
+    return tail
+
+
+def gait_of(state: np.ndarray) -> int:
+    return int(gait_state_of(state))
