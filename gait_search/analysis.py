@@ -55,6 +55,14 @@ The index is the Spearman rank correlation between the time of each release in t
 - *Only exactly periodic tails have a cycle.* A gait without one (MCTS's rolling-horizon gaits,
   for instance, reorder their cirri from cycle to cycle) gets ``None``, not a guess.
 - Fewer than two release events, or all at one position: ``None``.
+
+*Joint commands.* A command may hold several legs (or none: :mod:`walker.commands`). The period is
+then found on the sequence of commands (two steps are equal when they command the same set), and a
+cirrus's ``commands`` count every command that holds it. ``legs_per_command`` gives the mean
+number of legs per command and its ``histogram`` (entry k: commands of k legs). ``release_groups``
+lists, over the whole gait, each set of cirri released in the same step (by command or by a
+stretch) and how many steps released exactly that set, most frequent first; a one-leg gait has
+groups of one cirrus, unless stretch releases join them.
 """
 
 from __future__ import annotations
@@ -65,9 +73,13 @@ import numpy as np
 
 from walker.errors import WalkerInputError
 from walker.geometry import Geometry, default_geometry
+from walker.layout import LAG  # the last LAG commands of a gait move nothing
 
-LAG = 2
 MIN_CYCLES = 3
+# A tail of free commands at the very end (the last LAG commands move nothing, so a planner may end
+# with anything, e.g. several empty joint commands) can look periodic with a tiny period. The
+# period is the smallest one whose periodic window covers nearly as much of the gait as the best.
+PERIOD_COVER = 0.9
 MAX_CYCLE_MULTIPLE = 4
 _DIGITS = 12  # correlations are rounded so that 0.9999999999999998 reads as 1.0
 
@@ -85,6 +97,7 @@ def find_period(legs, end_slack: int = LAG, min_cycles: int = MIN_CYCLES) -> dic
     T = len(seq)
     if min_cycles < 2:
         raise WalkerInputError(f"min_cycles must be >= 2, not {min_cycles}")
+    windows = {}
     for p in range(1, T // min_cycles + 1):
         best = None
         for end in range(T, max(T - end_slack, p) - 1, -1):
@@ -96,8 +109,12 @@ def find_period(legs, end_slack: int = LAG, min_cycles: int = MIN_CYCLES) -> dic
             if length >= min_cycles * p and (best is None or length > best[1] - best[0]):
                 best = (start, end)
         if best is not None:
-            return {"period": p, "start": best[0], "end": best[1]}
-    return None
+            windows[p] = best
+    if not windows:
+        return None
+    longest = max(end - start for start, end in windows.values())
+    p = min(q for q, (start, end) in windows.items() if end - start >= PERIOD_COVER * longest)
+    return {"period": p, "start": windows[p][0], "end": windows[p][1]}
 
 
 def _cycle_length(modes: np.ndarray, period: int, start: int, end: int) -> int | None:
@@ -184,15 +201,36 @@ def _trajectory_arrays(legs: np.ndarray, trajectory, geometry: Geometry):
     return x, modes
 
 
-def analyze(legs, trajectory=None, geometry: Geometry | None = None) -> dict:
+def command_statistics(commands, modes: np.ndarray, geometry: Geometry) -> dict:
+    """``legs_per_command`` and ``release_groups`` (module docstring) of command bitmasks and the
+    (T+1, N) modes they produced."""
+    from collections import Counter
+
+    sizes = [int(c).bit_count() for c in commands]
+    histogram = np.bincount(sizes, minlength=1).tolist() if sizes else [0]
+    released = (modes[:-1] == 0) & (modes[1:] == 1)
+    groups = Counter(tuple(int(i) + 1 for i in np.flatnonzero(row)) for row in released if row.any())
+    ordered = sorted(groups.items(), key=lambda kv: (-kv[1], -len(kv[0]), kv[0]))
+    return {
+        "legs_per_command": {"mean": float(np.mean(sizes)) if sizes else None, "histogram": histogram,
+                             "max": max(sizes, default=0),
+                             "joint_commands": sum(1 for k in sizes if k > 1)},
+        "release_groups": [{"legs": list(legs), "cirri": [geometry.names[k - 1] for k in legs], "count": int(count)}
+                           for legs, count in ordered],
+    }
+
+
+def analyze(legs, trajectory=None, geometry: Geometry | None = None, commands=None) -> dict:
     """Analyse a gait: period, per-cirrus duty factors and commands, steady speed, front-to-back index.
 
     Args:
-        legs: (T,) 1-based commanded legs (0 = no command).
+        legs: (T,) 1-based commanded legs (0 = no command, or a step that is not one leg).
         trajectory: the :class:`walker.model.Trajectory` the legs produced (``x`` and ``modes`` are
             read); ``None`` simulates the legs with the default parameters.
         geometry: the layout (default: Larson's 14 cirri); only the names and the initial base
             positions are used ("front" = larger initial ``x``).
+        commands: (T,) joint command bitmasks (:mod:`walker.commands`); ``None`` = the one-leg
+            commands of ``legs``.
 
     Returns a JSON-serialisable dict; see the module docstring for every definition.
     """
@@ -201,13 +239,21 @@ def analyze(legs, trajectory=None, geometry: Geometry | None = None) -> dict:
     n = geometry.n_cirri
     if legs.size and (legs.min() < 0 or legs.max() > n):
         raise WalkerInputError(f"legs must lie in 0..{n}")
+    from walker.commands import commands_as_lists, commands_from_legs
+
+    masks = commands_from_legs(legs, n) if commands is None else [int(c) for c in commands]
+    if len(masks) != len(legs):
+        raise WalkerInputError(f"{len(masks)} commands for {len(legs)} legs")
+    if trajectory is None and commands is not None:
+        raise WalkerInputError("joint commands need their trajectory")
     x, modes = _trajectory_arrays(legs, trajectory, geometry)
     T = int(len(legs))
     distance = float(x[-1] - x[0])
-    counts = np.bincount(legs, minlength=n + 1)[1:] if T else np.zeros(n, np.int64)
+    bits = np.array([[c >> (n - 1 - i) & 1 for i in range(n)] for c in masks], dtype=np.int64).reshape(T, n)
+    counts = bits.sum(axis=0)
     attached = (modes[1:] == 0).mean(axis=0) if T else np.full(n, np.nan)
 
-    found = find_period(legs)
+    found = find_period(masks)
     out: dict = {
         "steps": T,
         "n_cirri": n,
@@ -239,6 +285,8 @@ def analyze(legs, trajectory=None, geometry: Geometry | None = None) -> dict:
             out["cycle"] = cycle
             c0 = end - cycle  # last cycle: commands [c0, end), states c0+1 .. end
             out["cycle_legs"] = [int(v) for v in legs[c0:end]]
+            if commands is not None:
+                out["cycle_commands"] = commands_as_lists(masks[c0:end], n)
             b = min(end + LAG, T)
             lo = start + LAG + cycle
             if b - lo < cycle:
@@ -251,7 +299,7 @@ def analyze(legs, trajectory=None, geometry: Geometry | None = None) -> dict:
                 out["cycle_distance"] = out["steady_speed"] * cycle
             window = modes[c0:end + 1]
             steady_duty = [float(v) for v in (window[1:] == 0).mean(axis=0)]
-            cyc_counts = np.bincount(legs[c0:end], minlength=n + 1)[1:]
+            cyc_counts = bits[c0:end].sum(axis=0)
             per_cycle = [int(v) for v in cyc_counts]
             events = []  # (phase, 0-based cirrus), in time order
             for t in range(1, cycle + 1):
@@ -269,6 +317,7 @@ def analyze(legs, trajectory=None, geometry: Geometry | None = None) -> dict:
                        release_order=[geometry.names[i] for _, i in ordered],
                        release_offsets=[int((t - ordered[0][0]) % cycle) for t, _ in ordered] if ordered else [])
     out["front_to_back"] = ftb
+    out.update(command_statistics(masks, modes, geometry))
     out["cirri"] = [{
         "leg": i + 1,
         "name": geometry.names[i],
@@ -286,7 +335,7 @@ def analyze(legs, trajectory=None, geometry: Geometry | None = None) -> dict:
 
 def analyze_plan(plan) -> dict:
     """:func:`analyze` of a :class:`gait_search.plan.Plan` (what ``analysis.json`` holds)."""
-    out = analyze(plan.legs, plan.trajectory, plan.problem.geometry)
+    out = analyze(plan.legs, plan.trajectory, plan.problem.geometry, plan.commands)
     out["planner"] = plan.planner
     return out
 

@@ -15,6 +15,12 @@ Greedy is beam search of width 1. With ``lookahead=0`` it ranks by the immediate
 command can change (a command moves the cell ``LAG`` steps later), so every choice is a tie: that
 is the study's one-step greedy planner (0.09 in 20 steps with lowest-leg ties).
 
+Joint commands (``problem.rules.max_legs > 1``, issue 9): the same search over command bitmasks
+(:mod:`gait_search.joint`): every legal command of a kept state is a child up to 16 cirri (the
+children of one state are stepped in parallel, scored and dropped: only the best are kept),
+sampled children past that; ties are broken by a hash of the seed, step, parent and command, so
+plans do not depend on the thread count. Plans carry ``commands`` (:func:`execute_commands`).
+
 Settings: :class:`gait_search.configs.BeamConfig` and :class:`gait_search.configs.GreedyConfig`.
 """
 
@@ -79,6 +85,16 @@ def beam_step(states, prev, n_beams, t, steps, lookahead, random_ties, prm, min_
     return kept
 
 
+def _best_sequence(choices, parents, t0: int, done: int) -> np.ndarray:
+    """The commands of steps ``t0 .. done - 1`` that lead to the best survivor (row 0: they are sorted)."""
+    seq = np.empty(done - t0, np.int64)
+    b = 0
+    for t in range(done - 1, t0 - 1, -1):
+        seq[t - t0] = choices[t, b]
+        b = parents[t, b]
+    return seq
+
+
 def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, progress=None, start=None):
     """Run the beam; returns (1-based legs, interrupted). Ctrl-C keeps the best partial sequence.
 
@@ -109,47 +125,59 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
                 progress(done, problem.steps)
     except KeyboardInterrupt:
         interrupted = True
-    seq = np.empty(done - t0, np.int64)
-    b = 0  # survivors are sorted: row 0 is the best
-    for t in range(done - 1, t0 - 1, -1):
-        seq[t - t0] = legs[t, b]
-        b = parents[t, b]
-    return seq + 1, interrupted
+    return _best_sequence(legs, parents, t0, done) + 1, interrupted
 
 
-def _closed_loop(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, seed, progress=None):
+def _closed_loop(problem: Problem, search, execute_planned, execute_real, progress=None):
     """Plan, execute with the world's toggle draws, re-plan whenever the outcome differs from the plan.
 
     The plan assumes every command succeeds (the most likely outcome); a failed toggle leaves the
-    walker elsewhere, and the rest of the horizon is searched again from where it really is. The
-    real outcomes are ``walker.model.toggle_draws``, so ``simulate(legs, seed=seed)`` replays the run.
-    Returns (1-based legs, interrupted, number of re-plans).
+    walker elsewhere, and the rest of the horizon is searched again from where it really is.
+    ``search(state, previous command, commands done)`` returns (plan, interrupted);
+    ``execute_planned(state, command)`` steps the search model, ``execute_real(state, command, t)``
+    the world. Commands are 1-based legs or joint bitmasks; 0 is "none yet" in both.
+    Returns (commands, interrupted, number of re-plans).
     """
-    world = problem.kernel_params()
-    model = world.copy()
-    model[PRM_P_SWITCH] = 1.0
-    draws = toggle_draws(problem.params, problem.steps, seed)
-    state, prev, taken, replans = problem.initial_state(), NO_LEG, [], 0
+    state, prev, taken, replans = problem.initial_state(), 0, [], 0
     plan, expected = np.empty(0, np.int64), state
     try:
         while len(taken) < problem.steps:
             if len(plan) == 0 or not np.array_equal(state, expected):
-                plan, stopped = _search(problem, width, lookahead, random_ties, rng, None,
-                                        (state, prev, len(taken), model))
+                plan, stopped = search(state, prev, len(taken))
                 replans += 1
                 if stopped or len(plan) == 0:
                     break
-            leg, plan = int(plan[0]) - 1, plan[1:]
+            command, plan = int(plan[0]), plan[1:]
             expected = state.copy()
-            domain_execute(expected, leg, 0.0, model)
-            domain_execute(state, leg, draws[len(taken)], world)
-            taken.append(leg + 1)
-            prev = leg
+            execute_planned(expected, command)
+            execute_real(state, command, len(taken))
+            taken.append(command)
+            prev = command
             if progress is not None:
                 progress(len(taken), problem.steps)
     except KeyboardInterrupt:
         return np.array(taken, np.int64), True, replans
     return np.array(taken, np.int64), False, replans
+
+
+def _model_and_world(problem: Problem):
+    """The kernel parameters of the world and of the search model (every toggle succeeds)."""
+    world = problem.kernel_params()
+    model = world.copy()
+    model[PRM_P_SWITCH] = 1.0
+    return model, world
+
+
+def _one_leg_closed_loop(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, seed, progress=None):
+    """:func:`_closed_loop` for 1-based legs; the real outcomes are ``walker.model.toggle_draws``,
+    so ``simulate(legs, seed=seed)`` replays the run."""
+    model, world = _model_and_world(problem)
+    draws = toggle_draws(problem.params, problem.steps, seed)
+    return _closed_loop(  # a 1-based leg less one is the 0-based leg, and 0 (none yet) becomes NO_LEG
+        problem, lambda state, prev, t: _search(problem, width, lookahead, random_ties, rng, None,
+                                                (state, prev - 1, t, model)),
+        lambda state, leg: domain_execute(state, leg - 1, 0.0, model),
+        lambda state, leg, t: domain_execute(state, leg - 1, draws[t], world), progress)
 
 
 def _plan(problem, name, settings, width, lookahead, random_ties, seed, progress) -> Plan:
@@ -162,7 +190,7 @@ def _plan(problem, name, settings, width, lookahead, random_ties, seed, progress
     if problem.params.p_switch >= 1.0:  # a deterministic walker: the plan is what happens
         legs, interrupted = _search(problem, width, lookahead, random_ties, rng, progress)
     else:
-        legs, interrupted, extras["replans"] = _closed_loop(problem, width, lookahead, random_ties, rng, seed,
+        legs, interrupted, extras["replans"] = _one_leg_closed_loop(problem, width, lookahead, random_ties, rng, seed,
                                                             progress)
     elapsed = time.perf_counter() - t0
     return execute(problem, name, settings, legs, seed, elapsed, {"interrupted": interrupted, **extras})
@@ -199,44 +227,24 @@ def _joint_search(problem: Problem, width: int, lookahead: int, random_ties: boo
                 progress(done, problem.steps)
     except KeyboardInterrupt:
         interrupted = True
-    seq = np.empty(done - t0, np.int64)
-    b = 0  # survivors are sorted: row 0 is the best
-    for t in range(done - 1, t0 - 1, -1):
-        seq[t - t0] = commands[t, b]
-        b = parents[t, b]
-    return seq, interrupted
+    return _best_sequence(commands, parents, t0, done), interrupted
 
 
 def _joint_closed_loop(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, seed, progress=None):
     """:func:`_closed_loop` for joint commands: the world's draws are ``walker.commands.command_draws``
     (one uniform per commanded leg, at least one per step), so ``simulate_commands(commands,
-    seed=seed)`` replays the run. Returns (command bitmasks, interrupted, number of re-plans)."""
-    world = problem.kernel_params()
-    model = world.copy()
-    model[PRM_P_SWITCH] = 1.0
+    seed=seed)`` replays the run."""
+    model, world = _model_and_world(problem)
     world_rng, certain = np.random.default_rng(seed), np.zeros(problem.n_cirri)
-    state, prev, taken, replans = problem.initial_state(), NO_COMMAND, [], 0
-    plan, expected = np.empty(0, np.int64), state
-    try:
-        while len(taken) < problem.steps:
-            if len(plan) == 0 or not np.array_equal(state, expected):
-                plan, stopped = _joint_search(problem, width, lookahead, random_ties, rng, None,
-                                              (state, prev, len(taken), model))
-                replans += 1
-                if stopped or len(plan) == 0:
-                    break
-            command, plan = plan[0], plan[1:]
-            expected = state.copy()
-            step_command_inplace(expected, command, certain, model)
-            us = np.asarray(command_draws(problem.params.p_switch, [int(command)], world_rng)[0], np.float64)
-            step_command_inplace(state, command, us, world)
-            taken.append(int(command))
-            prev = command
-            if progress is not None:
-                progress(len(taken), problem.steps)
-    except KeyboardInterrupt:
-        return np.array(taken, np.int64), True, replans
-    return np.array(taken, np.int64), False, replans
+
+    def execute_real(state, command, t):
+        us = np.asarray(command_draws(problem.params.p_switch, [command], world_rng)[0], np.float64)
+        step_command_inplace(state, command, us, world)
+
+    return _closed_loop(
+        problem, lambda state, prev, t: _joint_search(problem, width, lookahead, random_ties, rng, None,
+                                                      (state, prev, t, model)),
+        lambda state, command: step_command_inplace(state, command, certain, model), execute_real, progress)
 
 
 def _joint_plan(problem, name, settings, width, lookahead, random_ties, seed, progress) -> Plan:

@@ -63,6 +63,8 @@ class MCTSConfig:
     plan_completion: str = setting("greedy", "greedy: execute the best complete plan (search paths completed "
                                    "greedily); none: the root choice alone.", choices=PLAN_COMPLETIONS)
     candidates: int = setting(6, "Root children (best first) whose paths are completed per step; 0: all.")
+    chance: bool = setting(False, "Chance nodes for the toggle outcomes when 0 < p_switch < 1: a command's value is "
+                           "the expectation over its toggle succeeding or failing.")
 
     def __post_init__(self) -> None:
         _at_least(self.depth, 1, "depth")

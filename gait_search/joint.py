@@ -34,13 +34,26 @@ import numpy as np
 from numba import njit, prange, uint64
 
 from walker.layout import CX
-from walker.physics import NO_LEG, command_legal, gait_state_of, n_cirri_of, popcount, step_command_inplace, step_inplace
+from walker.physics import (NO_LEG, command_legal, gait_state_of, n_cirri_of, popcount, step_command_inplace,
+                            step_inplace)
 from gait_search.rng import next_u64, randint, uniform
 
 ENUMERATE_MAX_CIRRI = 16  # up to here every legal command is a child (<= 2^16 per state); past it, sampled
 RANDOM_CHILDREN = 256  # uniform legal commands among the sampled children of one state
 SCORE_CHUNKS = 64  # children are stepped in this many chunks, one scratch state each
 _KEY_LOWEST = uint64(0x7FFFFFFFFFFFFFFF)
+
+
+def grid_geometry(columns: int = 7, rows: int = 9):
+    """A ``columns x rows`` grid of cirri scaled to larson14's span about its centroid: the large
+    layout the joint planners are checked on (7 x 9 = 63 cirri, the most a gait state holds)."""
+    from walker.geometry import Geometry, default_geometry
+
+    xy = np.array([(i, j) for j in range(rows) for i in range(columns)], float)
+    xy -= xy.mean(axis=0)
+    xy *= default_geometry().span / np.sqrt(((xy[:, None] - xy[None]) ** 2).sum(-1)).max()
+    return Geometry(tuple(f"c{i + 1}" for i in range(len(xy))), xy + default_geometry().centroid,
+                    name=f"grid{len(xy)}")
 
 
 def binomial_table(n: int) -> np.ndarray:
@@ -110,32 +123,47 @@ def _random_subset(mask, n, k, rng):
 
 
 @njit(cache=True)
-def random_legal_command(gait_state, n, previous_command, min_attached, no_repeat, max_legs, binom, rng):
-    """A command drawn uniformly from the legal set (module docstring); -1 when none is legal."""
+def _free_legs(gait_state, n, previous_command, no_repeat):
+    """The attached and the moving legs a command may toggle now (bitmasks)."""
     allowed = allowed_legs(n, previous_command, no_repeat)
-    free_moving = allowed & gait_state
-    free_attached = allowed & ~gait_state
+    return allowed & ~gait_state, allowed & gait_state
+
+
+@njit(cache=True)
+def legal_size_weights(gait_state, n, previous_command, min_attached, no_repeat, max_legs, binom, cum):
+    """How many legal commands toggle ``a`` attached and ``b`` moving legs, cumulated over the
+    pairs in (a, b) order into ``cum`` ((N+1)^2 long, pair ``a (N+1) + b``); returns the total."""
+    free_attached, free_moving = _free_legs(gait_state, n, previous_command, no_repeat)
     na, nm = popcount(free_attached), popcount(free_moving)
     attached = n - popcount(gait_state)
     total = 0.0
-    for a in range(min(na, max_legs) + 1):
-        for b in range(min(nm, max_legs - a) + 1):
-            if _sizes_legal(a, b, attached, min_attached, max_legs):
+    for a in range(n + 1):
+        for b in range(n + 1):
+            if a <= na and b <= nm and _sizes_legal(a, b, attached, min_attached, max_legs):
                 total += binom[na, a] * binom[nm, b]
+            cum[a * (n + 1) + b] = total
+    return total
+
+
+@njit(cache=True)
+def draw_legal_command(gait_state, n, previous_command, no_repeat, cum, total, rng):
+    """A uniform legal command, given :func:`legal_size_weights` ``cum`` and ``total`` (> 0)."""
+    pair = min(np.searchsorted(cum, uniform(rng) * total, side="right"), cum.shape[0] - 1)
+    while pair > 0 and cum[pair] == cum[pair - 1]:  # a target rounded up to the total: the last legal pair
+        pair -= 1
+    free_attached, free_moving = _free_legs(gait_state, n, previous_command, no_repeat)
+    a, b = pair // (n + 1), pair % (n + 1)
+    return _random_subset(free_attached, n, a, rng) | _random_subset(free_moving, n, b, rng)
+
+
+@njit(cache=True)
+def random_legal_command(gait_state, n, previous_command, min_attached, no_repeat, max_legs, binom, rng):
+    """A command drawn uniformly from the legal set (module docstring); -1 when none is legal."""
+    cum = np.empty((n + 1) * (n + 1))
+    total = legal_size_weights(gait_state, n, previous_command, min_attached, no_repeat, max_legs, binom, cum)
     if total == 0.0:
         return np.int64(-1)
-    target = uniform(rng) * total
-    pick_a, pick_b = -1, -1
-    for a in range(min(na, max_legs) + 1):
-        for b in range(min(nm, max_legs - a) + 1):
-            if _sizes_legal(a, b, attached, min_attached, max_legs):
-                pick_a, pick_b = a, b  # the last legal sizes catch a target rounded up to the total
-                target -= binom[na, a] * binom[nm, b]
-                if target < 0.0:
-                    break
-        if target < 0.0:
-            break
-    return _random_subset(free_attached, n, pick_a, rng) | _random_subset(free_moving, n, pick_b, rng)
+    return draw_legal_command(gait_state, n, previous_command, no_repeat, cum, total, rng)
 
 
 @njit(cache=True, parallel=True)
@@ -180,9 +208,10 @@ def sampled_commands_into(s, gait_state, previous_command, min_attached, no_repe
             if popcount(command) >= 2:
                 out[count] = command
                 count += 1
+    cum = np.empty((n + 1) * (n + 1))
+    total = legal_size_weights(gait_state, n, previous_command, min_attached, no_repeat, max_legs, binom, cum)
     for _ in range(n_random):
-        out[count] = random_legal_command(gait_state, n, previous_command, min_attached, no_repeat, max_legs,
-                                          binom, rng)
+        out[count] = draw_legal_command(gait_state, n, previous_command, no_repeat, cum, total, rng)
         count += 1
     unique = np.unique(out[:count])
     out[:unique.shape[0]] = unique

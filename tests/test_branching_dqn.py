@@ -26,7 +26,7 @@ def test_heads_are_dueling_branches_of_two_outputs():
     x = torch.randn(5, observation_size(N))
     q = net(x)
     assert q.shape == (5, N, 2)
-    value = net.value(net.torso(x))
+    value = net.body(x)[:, :1]
     # the paper's aggregation: each head's mean over its two sub-actions is the shared state value
     torch.testing.assert_close(q.mean(dim=2), value.expand(5, N))
     assert toggle_advantages(q.detach()).shape == (5, N)
@@ -59,7 +59,8 @@ def test_decoding_is_the_per_leg_argmax_when_that_is_legal_and_legal_otherwise()
     assert greedy_commands(net, _obs(0, 0), RULES)[0] == argmax
     # leg 1 was commanded last: it drops out, the others stay
     assert greedy_commands(net, _obs(0, commands.legs_mask([1], N)), RULES)[0] == argmax & ~commands.legs_mask([1], N)
-    # 10 cirri moving already: only one more may detach, and the best-scored one (leg 13) is kept
+    # 10 cirri moving already, 4 attached: the per-leg argmax would leave 1; the decoded command is
+    # the legal one of highest summed advantage (brute force over all 2^14 commands)
     moving = commands.legs_mask([2, 3, 5, 6, 8, 9, 11, 12, 14, 4], N)
     got = int(greedy_commands(net, _obs(moving, 0), RULES)[0])
     assert commands.is_legal(moving, got, 0, N, 3, True, N)
@@ -119,3 +120,13 @@ def test_greedy_rollout_matches_the_simulator():
     cmds, distance = greedy_rollout(net, Problem.make(25, rules=RULES), 25)
     states = commands.simulate_commands(cmds)
     assert distance == pytest.approx(states[-1, 0] - states[0, 0], abs=1e-12)
+
+
+def test_for_joint_commands_keeps_explicit_settings_and_fills_the_joint_defaults():
+    from gait_search.dqn.branching import BRANCHING_DEFAULTS, for_joint_commands
+    from gait_search.dqn.config import DQNConfig
+
+    cfg = for_joint_commands(DQNConfig(gamma=0.8, episodes=7))
+    assert cfg.gamma == 0.8 and cfg.episodes == 7  # given explicitly: kept
+    assert cfg.hidden == BRANCHING_DEFAULTS["hidden"] and cfg.eval_every == BRANCHING_DEFAULTS["eval_every"]
+    assert cfg.buffer_size == DQNConfig().buffer_size  # not a joint default: the one-leg value

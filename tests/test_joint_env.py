@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import walker.env  # registers the ids
+import walker.env  # noqa: F401  (registers the ids)
 from walker import commands, physics
 from walker.env import EuplotesEnv, EuplotesJointEnv, joint
 from walker.errors import WalkerInputError

@@ -173,6 +173,9 @@ def train_dqn_command(
     if _kernels_cold():
         print("walker: compiling the simulation kernels (first run only, about 10-15 s)...", file=sys.stderr,
               flush=True)
+    if rules.joint:
+        _train_branching(config, geometry, params, rules, seed, out_dir, resume, board_dir, no_animation, fps)
+        return
     if resume is not None:
         state = load_checkpoint(ckpt, episodes)
     else:
@@ -195,6 +198,26 @@ def train_dqn_command(
           + (f" [interrupted: checkpoint saved, continue with --resume {out_dir}]" if result.interrupted else ""))
     if result.interrupted:
         raise typer.Exit(130)
+
+
+def _train_branching(config, geometry, params, rules, seed, out_dir, resume, board_dir, no_animation, fps) -> None:
+    """``train-dqn --max-legs K`` (K > 1): the action-branching DQN over joint commands."""
+    from walker.errors import WalkerInputError
+    from gait_search.cli.progress import progress_bar
+    from gait_search.domain import Problem
+    from gait_search.dqn.branching import for_joint_commands, train_branching_dqn
+
+    if resume is not None:
+        raise WalkerInputError("--resume: joint-command training (--max-legs > 1) keeps no checkpoint")
+    if board_dir is not None:
+        raise WalkerInputError("--tensorboard: joint-command training (--max-legs > 1) does not log to TensorBoard yet")
+    config = for_joint_commands(config)
+    with progress_bar("train-dqn episodes", total=config.episodes) as update:
+        plan = train_branching_dqn(Problem.make(config.eval_steps, geometry, params, rules), config, seed, out_dir,
+                                   progress=lambda done, total: update(done, total, info=""))
+    write_plan_folder(plan, out_dir, not no_animation, fps)
+    print(f"dqn (branching, at most {rules.max_legs} legs per command): {plan.extras['episodes_done']} episodes in "
+          f"{plan.search_seconds:.1f} s; greedy rollout {summary(plan)} -> {out_dir}")
 
 
 @app.command("play-dqn")

@@ -50,8 +50,8 @@ def sweep(
     planner: Annotated[SweepPlanner, typer.Option(help="The planner whose setting is swept.",
                                                   **choice_of(SweepPlanner, "the planner"))] = SweepPlanner.mcts,
     vary: Annotated[Optional[str], typer.Option(
-        help="The swept setting and its values, NAME=v1,v2,... (any setting of the planner, or steps), "
-             "e.g. exploration=0.5,1,2.")] = None,
+        help="The swept setting and its values, NAME=v1,v2,... (any setting of the planner, steps, or a "
+             "model parameter such as p_switch), e.g. exploration=0.5,1,2.")] = None,
     set_: Annotated[Optional[List[str]], typer.Option(
         "--set", help="A fixed planner setting NAME=VALUE (repeatable), e.g. --set leaf=zero.")] = None,
     workers: WorkersOption = None,
@@ -70,6 +70,7 @@ def sweep(
     from gait_search.cli.progress import progress_bar
     from gait_search.cells import check_backend
     from gait_search.sweep import parse_assignment, parse_list, parse_seeds, run_sweep, sweep_figure
+    from gait_search.sweep.run import convert_value, sweep_variables
 
     name = planner.value
     fixed = _parse_sets(set_)
@@ -86,16 +87,17 @@ def sweep(
             fixed["depth"] = depth_values[0]
     else:
         if name != "mcts":
-            example = {"beam": "width=100,300,1000", "greedy": "ties=random,lowest", "random": "steps=10,20,40"}[name]
+            example = {"beam": "width=100,300,1000", "greedy": "ties=random,lowest", "random": "steps=10,20,40"}.get(
+                name, "p_switch=0.8,1.0")
             raise WalkerInputError(f"--planner {name} has no depth: say what to sweep with --vary (e.g. --vary {example})")
         variable, values = "depth", parse_list(depths or "1-10", "--depths")
-    valid = registry.get(name).settings() + [registry.HORIZON]
+    valid = sweep_variables(name)  # the planner's settings, steps and the model parameters
     if variable not in valid:
         raise WalkerInputError(f"--vary: {name} has no setting {variable!r}; valid names: {', '.join(valid)}")
     if name != "mcts" and depths is not None:
         raise WalkerInputError(f"--depths is an MCTS setting, not one of {name}'s")
     for value in values:  # refuse bad values naming the option the user typed
-        registry.get(name).convert(variable, value, "--vary" if vary is not None else "--depths")
+        convert_value(name, variable, value, "--vary" if vary is not None else "--depths")
     if simulations is not None:
         if name != "mcts":
             raise WalkerInputError(f"--simulations is an MCTS setting, not one of {name}'s")
@@ -237,11 +239,12 @@ def analyze(
     from walker.io import dumps_json, write_json
     from gait_search.analysis import analyze as run_analysis
 
-    from gait_search.results import replay_result, replayed_trajectory
+    from gait_search.results import replay_result, replayed_trajectory, result_commands
 
     record, geometry, _params, states = replay_result(result)
     traj = replayed_trajectory(record, states)
-    analysis = run_analysis(traj.legs, traj, geometry)
+    joint = None if "legs" in record else result_commands(record, geometry.n_cirri)
+    analysis = run_analysis(traj.legs, traj, geometry, joint)
     analysis["planner"] = record.get("planner")
     if out is not None:
         write_json(out, analysis)
@@ -249,6 +252,9 @@ def analyze(
         sys.stdout.write(dumps_json(analysis))
         return
     _print_analysis(analysis, str(result))
+
+
+RELEASE_GROUPS_SHOWN = 8  # the most frequent groups in the text table; JSON has all
 
 
 def _print_analysis(a: dict, source: str) -> None:
@@ -270,7 +276,9 @@ def _print_analysis(a: dict, source: str) -> None:
         t.add_row("gait cycle (modes)", str(a["cycle"]))
         t.add_row("periodic window", f"commands {a['periodic_start']}..{a['periodic_end'] - 1} "
                                      f"(transient {a['transient_steps']}, {a['periodic_fraction']:.0%} of the gait)")
-        if a["cycle_legs"] is not None:
+        if a.get("cycle_commands") is not None:
+            t.add_row("cycle (commands)", " ".join("+".join(map(str, c)) or "0" for c in a["cycle_commands"]))
+        elif a["cycle_legs"] is not None:
             t.add_row("cycle (legs)", " ".join(map(str, a["cycle_legs"])))
         if a["steady_speed"] is not None:
             w = a["steady_window"]
@@ -281,6 +289,15 @@ def _print_analysis(a: dict, source: str) -> None:
     else:
         order = " ".join(f"{n}+{o}" for n, o in zip(f["release_order"], f["release_offsets"]))
         t.add_row("front-to-back index", f"{f['index']:+.3f} ({f['direction']}, {f['n_releases']} releases: {order})")
+    lpc = a["legs_per_command"]
+    if lpc["mean"] is not None:
+        hist = ", ".join(f"{k}: {v}" for k, v in enumerate(lpc["histogram"]) if v)
+        t.add_row("legs per command", f"mean {lpc['mean']:.2f} (commands by legs {hist})")
+    groups = a["release_groups"]
+    if groups:
+        shown = ", ".join(f"{'+'.join(g['cirri'])} x{g['count']}" for g in groups[:RELEASE_GROUPS_SHOWN])
+        more = f" (+{len(groups) - RELEASE_GROUPS_SHOWN} more in --format json)" if len(groups) > RELEASE_GROUPS_SHOWN else ""
+        t.add_row("release groups", shown + more)
     console = Console()
     console.print(t)
     c = Table("leg", "cirrus", "x", "commands", "per cycle", "releases / cycle", "duty factor", "steady duty",

@@ -13,6 +13,9 @@ it is, toggle it), so the network has ``2 N`` outputs where a flat DQN would nee
 - **Target**: the paper's mean over branches, ``y = r + gamma * (1/N) sum_d Q_d^-(s', a'_d)``,
   with ``a'`` the command decoded from the online network at ``s'`` (Double DQN) and ``Q^-`` the
   target network; each head's ``Q_d(s, a_d)`` regresses on the same ``y`` (Huber, mean over heads).
+- **Settings**: :class:`DQNConfig`'s, with ``double`` (False: the target network decodes ``a'``),
+  ``n_step``, ``tau`` and the schedules as in the one-leg DQN; ``noop``, ``masked``, ``penalty``
+  and ``checkpoint_every`` do not apply (the empty command is an action, legality is decoded).
 - **Exploration**: epsilon-greedy, the random action a uniform request over the ``2^N`` subsets
   (each leg with probability 1/2), executed through the env's projection (the largest legal
   subset). Transitions store the *executed* command.
@@ -45,7 +48,7 @@ from gait_search.dqn.buffer import ReplayBuffer
 from gait_search.dqn.config import DQNConfig
 from gait_search.dqn.logs import CSV_NAME, write_training_csv
 from gait_search.dqn.model_io import problem_record, save_torch
-from gait_search.dqn.network import adam, torch_threads
+from gait_search.dqn.network import QNetwork, adam, torch_threads
 from gait_search.plan import Plan, execute_commands
 
 BRANCHING_MODEL_FORMAT = "walker-branching-dqn-model/1"
@@ -65,25 +68,23 @@ def branching_config(**overrides) -> DQNConfig:
 
 
 class BranchingQNetwork(nn.Module):
-    """Shared torso (MLP, ReLU), a state value and one 2-output advantage head per leg (BDQ)."""
+    """Shared torso (MLP, ReLU), a state value and one 2-output advantage head per leg (BDQ).
+
+    The torso and the heads are one :class:`~gait_search.dqn.network.QNetwork` with ``1 + 2 N``
+    outputs: output 0 is ``V(s)``, outputs ``1 + 2 d`` and ``2 + 2 d`` leg d's head (its last
+    layer's rows for one leg are that leg's own linear head).
+    """
 
     def __init__(self, obs_dim: int, n_legs: int, hidden=(256, 256)):
         super().__init__()
-        layers: list[nn.Module] = []
-        width = obs_dim
-        for h in hidden:
-            layers += [nn.Linear(width, h), nn.ReLU()]
-            width = h
-        self.torso = nn.Sequential(*layers)
-        self.value = nn.Linear(width, 1)
-        self.advantages = nn.Linear(width, 2 * n_legs)  # N independent linear heads of 2 outputs, stacked
+        self.body = QNetwork(obs_dim, 1 + 2 * n_legs, hidden)
         self.obs_dim, self.n_legs, self.hidden = obs_dim, n_legs, tuple(hidden)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, obs_dim) -> (B, N, 2): ``Q_d(s, a_d)`` for every leg d."""
-        z = self.torso(x)
-        adv = self.advantages(z).view(-1, self.n_legs, 2)
-        return self.value(z).unsqueeze(1) + adv - adv.mean(dim=2, keepdim=True)
+        out = self.body(x)
+        adv = out[:, 1:].reshape(-1, self.n_legs, 2)
+        return out[:, :1].unsqueeze(2) + adv - adv.mean(dim=2, keepdim=True)
 
 
 def toggle_advantages(q: torch.Tensor) -> np.ndarray:
@@ -125,9 +126,10 @@ def _gradient_step(net, target, optimizer, buffer, rng, cfg, rules) -> float:
     n = net.n_legs
     obs_t, next_t = torch.from_numpy(obs), torch.from_numpy(next_obs)
     with torch.no_grad():
-        online_next = net(next_t)
-        a_next = torch.from_numpy(bits_of(decode_observations(next_obs, toggle_advantages(online_next), rules), n))
-        v_next = target(next_t).gather(2, a_next.long().unsqueeze(2)).squeeze(2).mean(dim=1)  # mean over branches
+        target_next = target(next_t)
+        chooser = net(next_t) if cfg.double else target_next  # Double DQN: the online net picks a'
+        a_next = torch.from_numpy(bits_of(decode_observations(next_obs, toggle_advantages(chooser), rules), n))
+        v_next = target_next.gather(2, a_next.long().unsqueeze(2)).squeeze(2).mean(dim=1)  # mean over branches
         y = (torch.from_numpy(reward) * cfg.reward_scale
              + torch.from_numpy(discount) * (1.0 - torch.from_numpy(terminal)) * v_next)
     a = torch.from_numpy(bits_of(action, n)).long().unsqueeze(2)
@@ -139,6 +141,20 @@ def _gradient_step(net, target, optimizer, buffer, rng, cfg, rules) -> float:
         nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
     optimizer.step()
     return float(loss.detach())
+
+
+def _update_target(target: nn.Module, net: nn.Module, tau: float) -> None:
+    """Copy (``tau = 1``) or Polyak-average the online network into the target network."""
+    with torch.no_grad():
+        for t, o in zip(target.parameters(), net.parameters()):
+            t.mul_(1.0 - tau).add_(o, alpha=tau)
+
+
+def for_joint_commands(config: DQNConfig) -> DQNConfig:
+    """``config`` with every setting still at its one-leg default replaced by :data:`BRANCHING_DEFAULTS`
+    (what ``walker train-dqn --max-legs K`` trains with: options given explicitly are kept)."""
+    one_leg = DQNConfig()
+    return replace(config, **{k: v for k, v in BRANCHING_DEFAULTS.items() if getattr(config, k) == getattr(one_leg, k)})
 
 
 def train_branching_dqn(problem: Problem, config: DQNConfig | None = None, seed: int = 0,
@@ -189,11 +205,11 @@ def train_branching_dqn(problem: Problem, config: DQNConfig | None = None, seed:
                         losses.append(_gradient_step(net, target, optimizer, buffer, rng, cfg, rules))
                         grad_steps += 1
                         if grad_steps % cfg.target_update == 0:
-                            target.load_state_dict(net.state_dict())
+                            _update_target(target, net, cfg.tau)
             for b in range(min(cfg.n_envs, cfg.episodes - episode)):
                 episode += 1
                 row = {"episode": episode, "return": float(returns[b]),
-                       "loss": float(np.mean(losses)) if losses else float("nan"), "epsilon": eps,
+                       "loss": float(np.mean(losses)) if losses else None, "epsilon": eps,
                        "eval_distance": None}
                 if episode % cfg.eval_every == 0 or episode == cfg.episodes:
                     row["eval_distance"] = distance = greedy_rollout(net, problem, cfg.eval_steps, seed)[1]
@@ -209,7 +225,8 @@ def train_branching_dqn(problem: Problem, config: DQNConfig | None = None, seed:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         save_torch({"format": BRANCHING_MODEL_FORMAT, "weights": net.state_dict(), "hidden": list(cfg.hidden),
-                    "problem": problem_record(problem), "config": cfg.to_dict(), "seed": seed}, out / BRANCHING_MODEL_NAME)
+                    "problem": problem_record(problem), "config": cfg.to_dict(), "seed": seed},
+                   out / BRANCHING_MODEL_NAME)
         write_training_csv(history, out / CSV_NAME)
     plan_problem = replace(problem, steps=len(commands))
     extras = {"best_eval_distance": best[0], "best_episode": best[1], "episodes_done": episode,

@@ -28,7 +28,7 @@ from walker.physics import step_command_inplace
 from gait_search.configs import MCTSConfig
 from gait_search.domain import Problem
 from gait_search.mcts.joint_search import choose_joint, complete_joint, fortify_joint, simulate_joint
-from gait_search.mcts.joint_tree import (NO_COMMAND, JointTree, grown_joint, new_joint_tree, reroot_joint)
+from gait_search.mcts.joint_tree import NO_COMMAND, grown_joint, new_joint_tree, rerooted
 from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_CODES
 from gait_search.plan import Plan, execute_commands
 from gait_search.rng import make_rng
@@ -38,35 +38,30 @@ START_COMMAND = 0  # the "previous command" before the first step: none
 
 
 class JointSearchTree:
-    """A :class:`JointTree` with its node count, growing by doubling, rerooted into a spare buffer."""
+    """A :class:`JointTree` and its node count; it grows by doubling."""
 
     def __init__(self, capacity: int, s0: np.ndarray, step0: int, previous_command: int):
-        self.tree = new_joint_tree(s0, step0, capacity, previous_command)
-        self.n_nodes = 1
-        self.spare: JointTree | None = None
+        self.tree, self.n_nodes = new_joint_tree(s0, step0, capacity, previous_command), 1
 
     @property
     def capacity(self) -> int:
-        return self.tree.parent.shape[0]
+        return len(self.tree.parent)
 
     def ensure(self, free: int) -> None:
-        need = self.n_nodes + free
-        if need > self.capacity:
-            self.tree = grown_joint(self.tree, self.n_nodes, max(need, 2 * self.capacity))
+        """Room for ``free`` more nodes (a simulation adds at most one)."""
+        if self.n_nodes + free > self.capacity:
+            self.tree = grown_joint(self.tree, self.n_nodes, max(self.n_nodes + free, 2 * self.capacity))
 
     def child(self, command: int) -> int:
         """The root's child reached by ``command``, or -1."""
-        tree = self.tree
-        c = int(tree.first_child[0])
-        while c >= 0 and int(tree.action[c]) != command:
-            c = int(tree.next_sibling[c])
+        c = int(self.tree.first_child[0])
+        while c >= 0 and int(self.tree.action[c]) != command:
+            c = int(self.tree.next_sibling[c])
         return c
 
     def reroot(self, child: int) -> None:
-        if self.spare is None or self.spare.parent.shape[0] != self.capacity:
-            self.spare = JointTree(*(np.empty_like(a) for a in self.tree))
-        self.n_nodes = int(reroot_joint(*self.tree, child, *self.spare))
-        self.tree, self.spare = self.spare, self.tree
+        """Make ``child`` the root, keeping its subtree (statistics unchanged)."""
+        self.tree, self.n_nodes = rerooted(self.tree, child)
 
 
 class JointSearch:
@@ -89,6 +84,19 @@ class JointSearch:
         search.n_nodes = int(simulate_joint(*search.tree, search.n_nodes, n_sims, self.prm, self.model,
                                             self.problem.steps, c.depth, c.exploration, c.gamma, self.use_max,
                                             self.leaf_mode, c.rollout_depth, *self.rules, rng))
+
+    def think(self, search: JointSearchTree, rng) -> None:
+        """One real step's search: ``simulations`` of them, or chunks until ``time_budget`` is spent
+        (or the tree stops growing)."""
+        if self.config.time_budget is None:
+            self.simulate(search, self.config.simulations, rng)
+            return
+        deadline = time.perf_counter() + self.config.time_budget
+        while True:
+            before = search.n_nodes
+            self.simulate(search, TIME_BUDGET_CHUNK, rng)
+            if time.perf_counter() >= deadline or search.n_nodes == before:
+                return
 
     def choose(self, search: JointSearchTree, rng) -> int:
         t = search.tree
@@ -129,11 +137,10 @@ def joint_mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: in
     rng = make_rng(seed)
     world = np.random.default_rng(seed)  # the toggle draws, as walker.commands.simulate_commands makes them
     p_switch = problem.params.p_switch
-    chunk = config.simulations if config.time_budget is None else TIME_BUDGET_CHUNK
     state = problem.initial_state()
     start_x = float(state[CX])
     _load_kernels(search, state, rng)
-    tree = JointSearchTree(max(256, 2 * chunk + 1), state, 0, START_COMMAND)
+    tree = JointSearchTree(max(256, 2 * config.simulations + 1), state, 0, START_COMMAND)
     commands: list[int] = []
     root_visits: list[int] = []
     improvements = 0
@@ -143,18 +150,7 @@ def joint_mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: in
     try:
         for t in range(problem.steps):
             previous = commands[-1] if commands else START_COMMAND
-            step_start = time.perf_counter()
-            done = 0
-            while True:
-                want = chunk if config.time_budget is not None else config.simulations - done
-                before = tree.n_nodes
-                search.simulate(tree, want, rng)
-                done += want
-                if config.time_budget is None:
-                    if done >= config.simulations:
-                        break
-                elif time.perf_counter() - step_start >= config.time_budget or tree.n_nodes == before:
-                    break
+            search.think(tree, rng)
             command = NO_COMMAND
             if incumbent is not None:
                 value = search.complete(state, t, previous, incumbent)

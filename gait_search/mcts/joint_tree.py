@@ -27,7 +27,7 @@ from numba import njit
 
 from walker.layout import LAG
 from walker.params import PRM_P_SWITCH
-from walker.physics import command_legal, committed_gain, gait_state_of, n_cirri_of, popcount, step_command_inplace
+from walker.physics import command_legal, committed_gain, n_cirri_of, popcount, step_command_inplace
 from gait_search.joint import leg_mask
 from gait_search.rng import uniform
 
@@ -41,8 +41,15 @@ DUPLICATE_LIMIT = 16  # samples that repeat a child before a node stops widening
 # a node's widening state
 OPEN, SATURATED, DEAD = 0, 1, 2
 
+# the arrays of a joint tree, by name and dtype, in argument order (see :class:`JointTree`)
+JOINT_FIELDS = {"parent": np.int64, "first_child": np.int64, "next_sibling": np.int64, "action": np.int64,
+                "step": np.int64, "visits": np.int64, "n_children": np.int64, "duplicates": np.int64,
+                "widening": np.int64, "has_deltas": np.int64, "reward": np.float64, "value_sum": np.float64,
+                "best_return": np.float64, "states": np.float64, "deltas": np.float64}
+PER_STATE, PER_LEG = ("states",), ("deltas",)  # (M, S) and (M, N) arrays; the others are (M,)
 
-class JointTree(NamedTuple):
+
+class JointTree(NamedTuple("JointTreeFields", [(name, np.ndarray) for name in JOINT_FIELDS])):
     """The arrays of a joint-command search tree (M nodes; row i describes node i).
 
     Attributes:
@@ -56,27 +63,14 @@ class JointTree(NamedTuple):
         states: (M, S) float64 snapshots; deltas: (M, N) float64 per-leg marginal gains.
     """
 
-    parent: np.ndarray
-    first_child: np.ndarray
-    next_sibling: np.ndarray
-    action: np.ndarray
-    step: np.ndarray
-    visits: np.ndarray
-    n_children: np.ndarray
-    duplicates: np.ndarray
-    widening: np.ndarray
-    has_deltas: np.ndarray
-    reward: np.ndarray
-    value_sum: np.ndarray
-    best_return: np.ndarray
-    states: np.ndarray
-    deltas: np.ndarray
+    __slots__ = ()
 
 
 def empty_joint_tree(capacity: int, state_size: int, n: int) -> JointTree:
-    ints = [np.zeros(capacity, np.int64) for _ in range(10)]
-    floats = [np.zeros(capacity) for _ in range(3)]
-    return JointTree(*ints, *floats, np.empty((capacity, state_size)), np.empty((capacity, n)))
+    def shape(name):
+        return (capacity, state_size) if name in PER_STATE else (capacity, n) if name in PER_LEG else (capacity,)
+
+    return JointTree(*(np.zeros(shape(name), dtype) for name, dtype in JOINT_FIELDS.items()))
 
 
 def new_joint_tree(s0: np.ndarray, step0: int, capacity: int, previous_command: int) -> JointTree:
@@ -87,13 +81,9 @@ def new_joint_tree(s0: np.ndarray, step0: int, capacity: int, previous_command: 
 
 
 def grown_joint(tree: JointTree, n_nodes: int, capacity: int) -> JointTree:
-    """A copy with room for ``capacity`` nodes, the first ``n_nodes`` rows kept."""
-    out = []
-    for a in tree:
-        b = np.empty((capacity,) + a.shape[1:], a.dtype)
-        b[:n_nodes] = a[:n_nodes]
-        out.append(b)
-    return JointTree(*out)
+    """A copy with room for ``capacity`` nodes, the first ``n_nodes`` rows kept (the rest unset)."""
+    return JointTree(*(np.concatenate((a[:n_nodes], np.empty((capacity - n_nodes,) + a.shape[1:], a.dtype)))
+                       for a in tree))
 
 
 @njit(cache=True)
@@ -263,48 +253,36 @@ def widening_allows(visits, n_children, node):
 
 
 @njit(cache=True)
-def reroot_joint(parent, first_child, next_sibling, action, step, visits, n_children, duplicates, widening,
-                 has_deltas, reward, value_sum, best_return, states, deltas, new_root,
-                 o_parent, o_first_child, o_next_sibling, o_action, o_step, o_visits, o_n_children, o_duplicates,
-                 o_widening, o_has_deltas, o_reward, o_value_sum, o_best_return, o_states, o_deltas):
-    """Copy the subtree below ``new_root`` into the ``o_*`` arrays (breadth first, new root 0),
-    statistics unchanged (they are measured from each node onward). Returns the node count."""
-    queue = np.empty(parent.shape[0], np.int64)
-    queue[0] = new_root
+def subtree_order(first_child, next_sibling, root):
+    """The nodes of the subtree below ``root``, breadth first (siblings in list order)."""
+    order = np.empty(first_child.shape[0], np.int64)
+    order[0] = root
     head, tail = 0, 1
-    o_parent[0] = NO_NODE
     while head < tail:
-        old = queue[head]
-        o_action[head] = action[old]
-        o_step[head] = step[old]
-        o_visits[head] = visits[old]
-        o_n_children[head] = n_children[old]
-        o_duplicates[head] = duplicates[old]
-        o_widening[head] = widening[old]
-        o_has_deltas[head] = has_deltas[old]
-        o_reward[head] = reward[old]
-        o_value_sum[head] = value_sum[old]
-        o_best_return[head] = best_return[old]
-        o_states[head] = states[old]
-        o_deltas[head] = deltas[old]
-        o_first_child[head] = NO_NODE
-        previous = NO_NODE
-        c = first_child[old]
-        while c != NO_NODE:  # children keep their order; their rows follow in the queue
-            queue[tail] = c
-            o_parent[tail] = head
-            o_next_sibling[tail] = NO_NODE
-            if previous == NO_NODE:
-                o_first_child[head] = tail
-            else:
-                o_next_sibling[previous] = tail
-            previous = tail
+        c = first_child[order[head]]
+        while c != NO_NODE:
+            order[tail] = c
             tail += 1
             c = next_sibling[c]
         head += 1
-    o_next_sibling[0] = NO_NODE
-    return tail
+    return order[:tail]
 
 
-def gait_of(state: np.ndarray) -> int:
-    return int(gait_state_of(state))
+LINKS = ("parent", "first_child", "next_sibling")  # the fields that hold node numbers
+
+
+def rerooted(tree: JointTree, new_root: int) -> tuple[JointTree, int]:
+    """The subtree below ``new_root`` as a tree of the same capacity (breadth first, new root 0),
+    statistics unchanged (they are measured from each node onward), and its node count."""
+    order = subtree_order(tree.first_child, tree.next_sibling, new_root)
+    renumber = np.full(len(tree.parent) + 1, NO_NODE, np.int64)  # index -1 (NO_NODE) stays NO_NODE
+    renumber[order] = np.arange(len(order))
+    out = []
+    for name, a in zip(JOINT_FIELDS, tree):
+        b = np.empty_like(a)
+        b[:len(order)] = renumber[a[order]] if name in LINKS else a[order]
+        out.append(b)
+    out[0][0] = NO_NODE  # the new root has no parent and no siblings
+    out[2][0] = NO_NODE
+    return JointTree(*out), len(order)
+

@@ -11,6 +11,7 @@ from walker.model import toggle_draws
 from walker.params import PRM_P_SWITCH
 from gait_search.configs import MCTSConfig
 from gait_search.domain import NO_LEG, Problem, domain_execute
+from gait_search.mcts.chance import ChanceTree
 from gait_search.mcts.incumbent import fortify, replan_incumbent
 from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_CODES
 from gait_search.mcts.search import choose, simulate
@@ -67,6 +68,14 @@ def _load_kernels(tree: Tree, prm, rules, rng) -> None:
             incumbent, value)
 
 
+def _load_chance_kernels(problem: Problem, prm, state, rng) -> None:
+    """The chance-node kernels, loaded once on a throw-away tree (not counted as search time)."""
+    rules = problem.rules
+    scratch = ChanceTree(new_tree(state, 0, 8, problem.n_cirri, rules.min_attached, rules.no_repeat, NO_LEG))
+    scratch.simulate(4, prm, 0.5, 2, MCTSConfig(depth=2), LEAF_CODES["committed"], rules, rng.copy())
+    scratch.choose(0.5, 1.0, rng.copy())
+
+
 class Incumbent:
     """The fortified rollout's incumbent plan (:mod:`.incumbent`): a complete command sequence to the
     horizon and its exact return under the model with reliable commands (the most likely outcome)."""
@@ -104,8 +113,13 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
 
     ``progress(step, steps)``, if given, is called after every real step. A ``KeyboardInterrupt``
     during the search ends it early; the plan then holds the steps taken so far and
-    ``extras["interrupted"] = True``.
+    ``extras["interrupted"] = True``. With joint commands (``problem.rules.max_legs > 1``) the
+    search is :func:`gait_search.mcts.joint.joint_mcts_plan` (progressive widening).
     """
+    if problem.rules.joint:
+        from gait_search.mcts.joint import joint_mcts_plan
+
+        return joint_mcts_plan(problem, config, seed, progress)
     config = config or MCTSConfig()
     rules = problem.rules
     prm = problem.kernel_params()
@@ -120,21 +134,36 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
     root_visits: list[int] = []
     interrupted = False
     _load_kernels(search.tree, prm, rules, rng)
+    p_switch = problem.params.p_switch
+    chance = config.chance and 0.0 < p_switch < 1.0  # otherwise every outcome is certain: the plain tree
+    if chance:
+        reliable = prm.copy()
+        reliable[PRM_P_SWITCH] = 1.0  # outcomes are expanded explicitly (chance.py), each one deterministic
+        _load_chance_kernels(problem, reliable, state, rng)
     t_start = time.perf_counter()
     incumbent = Incumbent(problem, prm, state, seed) if config.plan_completion == "greedy" else None
     # the fortified search plans for the likely outcome (commands succeed), like the closed-loop beam
     tree_prm = prm if incumbent is None else incumbent.model
+    if chance:
+        tree_prm = reliable
     try:
         for t in range(problem.steps):
             step_start = time.perf_counter()
             done = 0
+            if chance:  # a fresh tree every step: the real outcome picks one of a command's two subtrees
+                search = ChanceTree(new_tree(state, t, search.capacity, problem.n_cirri, rules.min_attached,
+                                             rules.no_repeat, legs[-1] - 1 if legs else NO_LEG))
             while True:
                 want = chunk if config.time_budget is not None else config.simulations - done
                 search.ensure(want)
                 before = search.n_nodes
-                search.n_nodes = int(simulate(*search.tree, search.n_nodes, 0, want, tree_prm, problem.steps, config.depth,
-                                              config.exploration, config.gamma, backup_mode, leaf_mode,
-                                              config.rollout_depth, rules.min_attached, rules.no_repeat, rng))
+                if chance:
+                    search.simulate(want, tree_prm, p_switch, problem.steps, config, leaf_mode, rules, rng)
+                else:
+                    search.n_nodes = int(simulate(*search.tree, search.n_nodes, 0, want, tree_prm, problem.steps,
+                                                  config.depth, config.exploration, config.gamma, backup_mode,
+                                                  leaf_mode, config.rollout_depth, rules.min_attached,
+                                                  rules.no_repeat, rng))
                 done += want
                 if config.time_budget is None:
                     if done >= config.simulations:
@@ -146,7 +175,9 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
             if incumbent is not None:
                 incumbent.reevaluate(state, t, legs[-1] - 1 if legs else NO_LEG)
                 leg = incumbent.offer(tree, config.gamma, backup_mode == BACKUP_MAX, config.candidates)
-            if leg < 0:
+            if leg < 0 and chance:
+                leg = search.choose(p_switch, config.gamma, rng)
+            elif leg < 0:
                 leg = int(choose(tree.visits, tree.reward, tree.value_sum, tree.best_return, tree.children, 0,
                                  final_mode, config.gamma, rng))
             if leg < 0:
@@ -156,10 +187,11 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
             domain_execute(state, leg, draws[t], prm)
             legs.append(leg + 1)
             child = int(tree.children[0, leg])
-            if config.reuse and np.array_equal(tree.states[child], state):
-                search.reroot(child)
-            else:
-                search = SearchTree(problem, search.capacity, state, t + 1, leg)
+            if not chance:  # (a chance tree is rebuilt at the top of the next step)
+                if config.reuse and np.array_equal(tree.states[child], state):
+                    search.reroot(child)
+                else:
+                    search = SearchTree(problem, search.capacity, state, t + 1, leg)
             if progress is not None:
                 progress(t + 1, problem.steps)
     except KeyboardInterrupt:

@@ -13,6 +13,9 @@ from gait_search.sweep.values import format_value
 if TYPE_CHECKING:
     from gait_search.sweep.run import SweepResult
 
+# x-axis labels of swept model parameters (others: the name, underscores as spaces)
+AXIS_LABELS = {"p_switch": "probability that a command succeeds (p_switch)"}
+
 
 def best_known_line(result: "SweepResult") -> dict:
     """swept value (as text) -> the best distance known for its horizon, when every row of the sweep
@@ -69,7 +72,7 @@ def sweep_figure(result: "SweepResult", path: str | Path) -> Path:
     top = max([c["distance_x"] for c in cells] + [s["distance_mean"] + s["distance_sd"] for s in summary]
               + list(best.values()))
     ax.set_ylim(min(0.0, min(c["distance_x"] for c in cells)) * 1.1, max(top, 1e-9) * 1.12)
-    ax.set_xlabel(result.variable.replace("_", " "))
+    ax.set_xlabel(AXIS_LABELS.get(result.variable, result.variable.replace("_", " ")))
     ax.set_ylabel(length_label("distance x(T) − x(0)"), color="#1f5fa8")
     if not numeric:
         ax.set_xticks(xs)

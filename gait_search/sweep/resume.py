@@ -18,9 +18,10 @@ RESULT_COLUMNS = ("seed", "distance_x", "search_seconds")
 
 def sweep_columns(planner: str, names: list[str], variable: str, params, rules) -> list[str]:
     """The CSV header: the swept variable, the results, then every fixed setting (``names``: the
-    planner's settings and ``steps``), the layout, the model parameters and the gait rules."""
+    planner's settings and ``steps``), the layout, the model parameters and the gait rules. A swept
+    model parameter is the first column only (not repeated among the fixed ones)."""
     fixed = ["planner"] + [n for n in names if n != variable]
-    fixed += ["geometry", "geometry_digest"] + list(params.to_dict()) + list(rules.to_dict())
+    fixed += ["geometry", "geometry_digest"] + [k for k in params.to_dict() if k != variable] + list(rules.to_dict())
     return [variable, *RESULT_COLUMNS, *fixed]
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass, field
@@ -19,6 +20,34 @@ from gait_search.sweep.values import _sort_key, format_value
 
 CSV_NAME = "sweep.csv"
 FIGURE_NAME = "sweep.png"
+
+
+def model_variables() -> list[str]:
+    """The model parameters a sweep may vary: the fields of :class:`walker.params.WalkerParams`."""
+    from walker.params import WalkerParams
+
+    return [f.name for f in dataclasses.fields(WalkerParams)]
+
+
+def sweep_variables(planner: str) -> list[str]:
+    """Every name ``--vary`` accepts for ``planner``: its settings, ``steps``, then the model parameters."""
+    return registry.get(planner, "--planner").settings() + [HORIZON] + model_variables()
+
+
+def convert_value(planner: str, variable: str, value, what: str = "--vary"):
+    """``value`` (text or typed) as the type of ``variable``: a planner setting, ``steps`` or a model
+    parameter (typed from ``WalkerParams``'s field; its validation, e.g. a probability in [0, 1], applies)."""
+    from walker.params import WalkerParams
+
+    if variable not in model_variables():
+        return registry.get(planner, "--planner").convert(variable, value, what)
+    kind = {f.name: f.type for f in dataclasses.fields(WalkerParams)}[variable]
+    typed = registry._convert(str if kind in ("str", str) else float, variable, value, what)
+    try:
+        WalkerParams(**{variable: typed})
+    except WalkerInputError as exc:
+        raise WalkerInputError(f"{what}: {exc}") from None
+    return typed
 
 
 @dataclass
@@ -44,7 +73,7 @@ class SweepResult:
         seeds = set(self.seeds)
         out = []
         for r in self.rows:
-            value = registry.get(self.planner).convert(self.variable, r[self.variable])
+            value = convert_value(self.planner, self.variable, r[self.variable])
             if format_value(value) in want and int(r["seed"]) in seeds:
                 out.append({"value": value, "seed": int(r["seed"]), "distance_x": float(r["distance_x"]),
                             "search_seconds": float(r["search_seconds"])})
@@ -76,8 +105,10 @@ def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11
     """Run every (value, seed) cell not yet in ``out_dir/sweep.csv``; see the module docstring.
 
     Args:
-        planner: ``mcts``, ``beam``, ``greedy`` or ``random``.
-        variable: the swept setting (any setting of the planner; ``steps`` sweeps the horizon).
+        planner: a planner of the registry (``mcts``, ``beam``, ``greedy``, ``random``, ``cmaes``).
+        variable: the swept setting: any setting of the planner, ``steps`` (the horizon), or a model
+            parameter of :class:`walker.params.WalkerParams` (``p_switch``, ``eta``, ...: it replaces
+            that field of ``params`` in every cell).
         values: its values (text or typed).
         seeds: the seeds of every value.
         steps: the horizon (unless ``variable == "steps"``).
@@ -103,11 +134,13 @@ def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11
     rules = rules or GaitRules()
     variable = variable.replace("-", "_")
     names = spec.settings() + [HORIZON]
-    if variable not in names:
-        raise WalkerInputError(f"--vary: {planner} has no setting {variable!r}; valid names: {', '.join(names)}")
+    if variable not in sweep_variables(planner):
+        raise WalkerInputError(f"--vary: {planner} has no setting {variable!r}; valid names: "
+                               f"{', '.join(sweep_variables(planner))}")
+    is_model = variable in model_variables()
     typed_values, seen = [], set()
     for v in values:
-        tv = spec.convert(variable, v, "--vary")
+        tv = convert_value(planner, variable, v, "--vary")
         if format_value(tv) not in seen:
             seen.add(format_value(tv))
             typed_values.append(tv)
@@ -128,19 +161,22 @@ def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11
     for v in typed_values:
         s = dict(own)
         horizon = fixed[HORIZON]
+        model = params
         if variable == HORIZON:
             horizon = v
+        elif is_model:
+            model = dataclasses.replace(params, **{variable: v})
         else:
             s[variable] = v
         if horizon < 1:
             raise WalkerInputError(f"steps must be >= 1, not {horizon}")
         spec.make(**s)  # the planner would refuse these settings: refuse them before any cell runs
-        per_value[format_value(v)] = (s, Problem(geometry, params, rules, int(horizon)))
+        per_value[format_value(v)] = (s, Problem(geometry, model, rules, int(horizon)))
 
     header = sweep_columns(planner, names, variable, params, rules)
     fixed_cols = {"planner": planner, "geometry": geometry.name, "geometry_digest": geometry.digest}
     fixed_cols.update({k: format_value(v) for k, v in fixed.items() if k != variable})
-    fixed_cols.update({k: format_value(v) for k, v in params.to_dict().items()})
+    fixed_cols.update({k: format_value(v) for k, v in params.to_dict().items() if k != variable})
     fixed_cols.update({k: format_value(v) for k, v in rules.to_dict().items()})
 
     check_backend(workers, scheduler)  # a bad pool size or scheduler is refused before any output
@@ -161,11 +197,11 @@ def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11
                 if r[col] != want:
                     raise WalkerInputError(f"{path}: holds a sweep with {col}={r[col]} (this run: {col}={want}); "
                                            "choose another --out or pass --overwrite")
-            key = (format_value(spec.convert(variable, r[variable])), int(r["seed"]))
+            key = (format_value(convert_value(planner, variable, r[variable])), int(r["seed"]))
             rows.setdefault(key, r)
 
     def ordered() -> list[dict]:
-        return [rows[k] for k in sorted(rows, key=lambda k: (_sort_key(spec.convert(variable, k[0])),
+        return [rows[k] for k in sorted(rows, key=lambda k: (_sort_key(convert_value(planner, variable, k[0])),
                                                              k[1]))]
 
     write_text(path, _csv_text(header, ordered()))
