@@ -4,8 +4,12 @@
 
 Prints a markdown table: larson14 with ``--max-legs 14`` at 20 steps (seeds 0..seeds-1: mean +- sample
 sd, fraction of the best known 7.1233, median search seconds) and at 100 steps (fraction of 38.196),
-then a 63-cirrus layout (a 9 x 7 grid over larson14's bounding box) with ``--max-legs 63`` at 20
-steps against one-leg MCTS there, with the wall time of the whole plan (kernel loading included).
+the capped searches ``--max-legs 2 / 3 / 4`` at 20 steps (against the issue's beam figures 5.266 /
+5.810 / 6.620), then the 63-cirrus layout (``gait_search.joint.grid_geometry(7, 9)``, the grid the
+joint beam is benchmarked on) with ``--max-legs 63`` at 20 steps against one-leg MCTS there, with the
+wall time of the whole plan (kernel loading included). The grid runs with ``eta = 90``: the default
+``N k / eta = 63 * 2 / 20 = 6.3 >= 2`` makes the explicit step unstable (the cell flies off and
+distances mean nothing), and ``eta = 20 * 63 / 14 = 90`` keeps larson14's ratio 1.4.
 Every run uses the default MCTS settings (depth 4, 100 simulations per step).
 """
 
@@ -17,45 +21,41 @@ import time
 import numpy as np
 
 from walker.gait import GaitRules
-from walker.geometry import Geometry, default_geometry
+from walker.params import WalkerParams
 from gait_search.configs import MCTSConfig
 from gait_search.domain import Problem
+from gait_search.joint import grid_geometry
 from gait_search.mcts import mcts_plan
 from gait_search.mcts.joint import joint_mcts_plan
 from gait_search.stats import sample_sd
 
 BEST_KNOWN = {20: 7.1233, 100: 38.196}  # issue 9: larson14, every leg may move, independent beam search
+CAPPED_BEST_20 = {2: 5.266, 3: 5.810, 4: 6.620}  # issue 9: the same, with --max-legs 2 / 3 / 4
+GRID_PARAMS = WalkerParams(eta=20.0 * 63 / 14)  # eta scaled with N: the stable N k / eta of larson14 (1.4)
 
 
-def grid_layout(n_cols: int = 9, n_rows: int = 7) -> Geometry:
-    """``n_cols * n_rows`` cirri on a grid over larson14's bounding box (63 by default)."""
-    bases = default_geometry().bases
-    lo, hi = bases.min(axis=0), bases.max(axis=0)
-    xs, ys = np.linspace(lo[0], hi[0], n_cols), np.linspace(lo[1], hi[1], n_rows)
-    return Geometry(tuple(f"c{i + 1}" for i in range(n_cols * n_rows)),
-                    np.array([(x, y) for y in ys for x in xs]), f"grid{n_cols * n_rows}")
-
-
-def larson14_row(steps: int, seeds: int) -> str:
-    problem = Problem.make(steps, rules=GaitRules(3, True, 14))
+def larson14_row(steps: int, seeds: int, cap: int = 14) -> str:
+    problem = Problem.make(steps, rules=GaitRules(3, True, cap))
     plans = [joint_mcts_plan(problem, MCTSConfig(), seed=s) for s in range(seeds)]
     x = [p.distance_x for p in plans]
+    best = BEST_KNOWN[steps] if cap == 14 else CAPPED_BEST_20[cap]
     legs = np.mean([np.mean([bin(c).count("1") for c in p.commands.tolist()]) for p in plans])
-    return (f"| larson14, `--max-legs 14`, {steps} steps, seeds 0-{seeds - 1} | {np.mean(x):.4f} +- "
-            f"{sample_sd(x):.4f} (min {min(x):.4f}) | {np.mean(x) / BEST_KNOWN[steps]:.2%} of {BEST_KNOWN[steps]} | "
+    return (f"| larson14, `--max-legs {cap}`, {steps} steps, seeds 0-{seeds - 1} | {np.mean(x):.4f} +- "
+            f"{sample_sd(x):.4f} (min {min(x):.4f}) | {np.mean(x) / best:.2%} of {best} | "
             f"{np.median([p.search_seconds for p in plans]):.3f} s | {legs:.1f} legs per command |")
 
 
 def grid_rows(steps: int = 20) -> list[str]:
-    geometry = grid_layout()
+    geometry = grid_geometry(7, 9)
+    assert GRID_PARAMS.instability(geometry.n_cirri) is None
     rows = []
     for label, run, rules in (("joint MCTS, `--max-legs 63`", joint_mcts_plan, GaitRules(3, True, 63)),
                               ("one-leg MCTS", mcts_plan, GaitRules())):
         start = time.perf_counter()
-        plan = run(Problem.make(steps, geometry=geometry, rules=rules), MCTSConfig(), 0)
+        plan = run(Problem.make(steps, geometry, GRID_PARAMS, rules), MCTSConfig(), 0)
         wall = time.perf_counter() - start
-        rows.append(f"| {geometry.name} ({geometry.n_cirri} cirri), {label}, {steps} steps, seed 0 | "
-                    f"{plan.distance_x:.6g} | | {plan.search_seconds:.3f} s (whole plan {wall:.1f} s) | |")
+        rows.append(f"| {geometry.name} ({geometry.n_cirri} cirri, eta {GRID_PARAMS.eta:g}), {label}, {steps} steps, seed 0 | "
+                    f"{plan.distance_x:.4f} | | {plan.search_seconds:.3f} s (whole plan {wall:.1f} s) | |")
     return rows
 
 
@@ -70,6 +70,8 @@ def main() -> None:
     print("|---|---:|---:|---:|---|")
     print(larson14_row(20, args.seeds))
     print(larson14_row(100, args.seeds_100))
+    for cap in CAPPED_BEST_20:
+        print(larson14_row(20, args.seeds, cap))
     for row in grid_rows():
         print(row)
 

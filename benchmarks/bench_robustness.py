@@ -3,13 +3,17 @@
     python benchmarks/bench_robustness.py [--steps 100] [--seeds 5] [--p-switch 0.5,0.6,0.7,0.8,0.9,1.0]
         [--width 100] [--plot docs/robustness.png] [--out outputs/bench_robustness] [--workers 2]
     python benchmarks/bench_robustness.py beam1000 [--seeds 10] [--p-switch 0.8]
+    python benchmarks/bench_robustness.py chance [--seeds 10] [--p-switch 0.8]
 
 The default run is ``walker sweep --planner P --vary p_switch=... --steps 100 --seeds 5`` for every
 planner (mcts, beam at width 100, greedy, random, cmaes; their other settings at the defaults),
 through :func:`gait_search.sweep.run_sweep`: each planner's ``sweep.csv`` lands in ``--out/P`` (so a
 stopped run resumes), the table prints mean ± sample sd per (planner, p_switch), and the plot is
-``docs/robustness.png``. All planners but cmaes run closed loop (they re-plan from the real outcome of
-each toggle); cmaes optimises one open-loop gait and is shown as such.
+``docs/robustness.png``. Every planner runs closed loop: it re-plans from the real outcome when a
+toggle fails (cmaes re-runs its evolution for the steps left).
+
+``chance``: MCTS at p_switch 0.8, 100 steps, seeds 0-9, with and without chance nodes (``chance``),
+for the default fortified search and for the root choice alone (``plan_completion=none``).
 
 ``beam1000``: beam at its default width 1000, 100 steps, seeds 0-9 (the issue's target: mean >= 18.0
 at p_switch 0.8). It re-plans after every failed toggle, so it takes minutes.
@@ -66,7 +70,6 @@ def plot(results: dict, args) -> None:
     greedy = {(c["value"], c["seed"]): c["distance_x"] for c in results["greedy"][1]}
     for planner, (summary, cells) in results.items():
         label = planner + (f" (width {args.width})" if planner == "beam" else "")
-        label += " (open loop)" if planner == "cmaes" else ""
         xs = [s["value"] for s in summary]
         ax.errorbar(xs, [s["distance_mean"] for s in summary], yerr=[s["distance_sd"] for s in summary],
                     color=COLOURS[planner], marker="o", ms=4, lw=1.4, capsize=3, label=label)
@@ -98,9 +101,20 @@ def beam1000(args) -> None:
               f"max {s['distance_max']:.4f}), search {s['seconds_mean']:.1f} s per run")
 
 
+def chance(args) -> None:
+    for completion in ("greedy", "none"):
+        for with_chance in (False, True):
+            settings = {"chance": with_chance, "plan_completion": completion}
+            res = sweep_planner("mcts", args, settings, Path(args.out) / f"chance_{with_chance}_{completion}")
+            for s in res.summary():
+                print(f"mcts plan_completion={completion} chance={str(with_chance).lower()}: p_switch={s['value']}, "
+                      f"{args.steps} steps, seeds 0-{args.seeds - 1}: mean {s['distance_mean']:.4f} ± "
+                      f"{s['distance_sd']:.4f}, search {s['seconds_mean']:.2f} s per run", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", nargs="?", default="robustness", choices=("robustness", "beam1000"))
+    ap.add_argument("what", nargs="?", default="robustness", choices=("robustness", "beam1000", "chance"))
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default 5; beam1000: 10)")
     ap.add_argument("--p-switch", default=None, help="default 0.5-1.0 in 0.1 steps (beam1000: 0.8)")
@@ -109,10 +123,10 @@ def main() -> None:
     ap.add_argument("--out", default="outputs/bench_robustness")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    if args.what == "beam1000":
+    if args.what in ("beam1000", "chance"):
         args.seeds = args.seeds or 10
         args.p_switch = args.p_switch or "0.8"
-        beam1000(args)
+        (beam1000 if args.what == "beam1000" else chance)(args)
     else:
         args.seeds = args.seeds or 5
         args.p_switch = args.p_switch or "0.5,0.6,0.7,0.8,0.9,1.0"

@@ -264,7 +264,8 @@ def _joint_plan(problem, name, settings, width, lookahead, random_ties, seed, pr
 def beam_plan(problem: Problem, config: BeamConfig | None = None, seed: int | None = 0, progress=None) -> Plan:
     """Beam search of ``config.width`` over ``problem.steps`` commands (see module docstring)."""
     config = config or BeamConfig()
-    return _plan(problem, "beam", asdict(config), config.width, LAG, True, seed, progress)
+    width = config.resolved_width(problem.rules.joint)
+    return _plan(problem, "beam", {"width": width}, width, LAG, True, seed, progress)
 
 
 def beam_search(problem: Problem, width: int = 1000, seed: int | None = 0, progress=None) -> Plan:

@@ -11,12 +11,19 @@ gait's distance ``x(T) - x(0)``; a whole generation is decoded in one numba call
 (:func:`decode_batch`).
 
 Every random choice comes from the seed: pycma's sampling (its ``seed`` option, which must be
-nonzero, is ``seed + 1``; it seeds numpy's global generator, which is restored afterwards), the
-toggle draws of the search when ``p_switch < 1`` and ties (never met with real preferences). The
-best gait of all evaluations is kept, so more evaluations never end worse. The executed plan
-decodes the best preference matrix once more, closed loop, in the walker's world (its own toggle
-draws, :func:`walker.model.toggle_draws`): with ``p_switch = 1`` that is exactly the best gait
-evaluated. Ctrl-C keeps the best gait found so far (marked ``interrupted``).
+nonzero, is ``seed + 1``; it seeds numpy's global generator, which is restored afterwards) and ties
+(never met with real preferences). The best gait of all evaluations is kept, so more evaluations
+never end worse. With ``p_switch = 1`` the walker is deterministic: the plan is executed as found.
+
+When commands may fail (``p_switch < 1``) it runs closed loop, like the beam
+(:func:`gait_search.beam._closed_loop`): the evolution assumes every command succeeds, the plan is
+executed with the world's toggle draws (:func:`walker.model.toggle_draws`, so ``walker simulate
+--p-switch P --seed S`` replays it), and whenever the real state differs from the planned one the
+evolution runs again for the remaining ``R`` steps from the real state: with
+``evaluations * R / steps`` evaluations (the same number per dimension as the first plan), started
+from the old plan's remaining preference rows, which also remain a candidate (a re-plan is never
+worse than going on with the old plan). pycma's seed of the re-plan after ``t`` commands comes from
+``(seed, t)``. Ctrl-C keeps the best gait found so far (marked ``interrupted``).
 
 Settings: :class:`gait_search.configs.CMAESConfig`.
 """
@@ -24,13 +31,15 @@ Settings: :class:`gait_search.configs.CMAESConfig`.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 
 import cma  # imported with the module (~1 s, it loads scipy), not inside the timed search
 import numpy as np
 from numba import njit
 
 from walker.model import toggle_draws
+from walker.params import PRM_P_SWITCH
+from gait_search.beam import _closed_loop
 from gait_search.configs import CMAESConfig
 from gait_search.domain import NO_LEG, Problem, domain_execute, domain_legal, domain_n_actions, domain_step
 from gait_search.plan import Plan, execute
@@ -42,9 +51,10 @@ _CMA_SEED_RANGE = 2**32 - 1  # numpy's global seed is < 2**32, and cma needs it 
 
 
 @njit(cache=True)
-def decode_batch(prefs, s0, prm, min_attached, no_repeat, rng, world, draws, legs, gains):
+def decode_batch(prefs, s0, previous_leg, prm, min_attached, no_repeat, rng, world, draws, legs, gains):
     """Decode each (T, N) preference matrix of ``prefs`` (P, T, N) into ``legs`` (P, T) and its
-    distance into ``gains`` (P,), by the legal argmax from state ``s0``.
+    distance into ``gains`` (P,), by the legal argmax from state ``s0`` (reached by the 0-based
+    ``previous_leg``, ``NO_LEG`` at the start).
 
     ``world=False``: failed toggles (``p_switch < 1``) are drawn from the search's ``rng``;
     ``world=True``: the toggles are the world's ``draws`` (T,). A gait that meets a dead end has
@@ -55,7 +65,7 @@ def decode_batch(prefs, s0, prm, min_attached, no_repeat, rng, world, draws, leg
     mask = np.zeros(domain_n_actions(s0), np.bool_)
     for p in range(pop):
         s[:] = s0
-        prev = NO_LEG
+        prev = previous_leg
         gain = 0.0
         for t in range(steps):
             if domain_legal(s, prev, min_attached, no_repeat, mask) == 0:
@@ -78,31 +88,66 @@ def cma_seed(seed: int | None):
     return "time" if seed is None else int(seed) % _CMA_SEED_RANGE + 1
 
 
-def _strategy(dimension: int, config: CMAESConfig, seed):
-    options = {"seed": cma_seed(seed), "popsize": config.population, "maxfevals": config.evaluations,
+def _replan_cma_seed(seed, done: int):
+    """pycma's seed option for the re-plan after ``done`` commands: from ``(seed, done)``, nonzero."""
+    if seed is None:
+        return "time"
+    return int(np.random.SeedSequence((int(seed), done)).generate_state(1)[0]) % _CMA_SEED_RANGE + 1
+
+
+def _strategy(x0: np.ndarray, config: CMAESConfig, cma_seed_option, evaluations: int):
+    options = {"seed": cma_seed_option, "popsize": config.population, "maxfevals": evaluations,
                "CMA_diagonal": config.covariance == "diagonal", "verbose": -9, "verb_log": 0, "verb_disp": 0,
                # spend the whole budget: many preference matrices decode to one gait, so flat
                # generations and stalls are normal here, not signs of convergence
                "tolflatfitness": np.inf, "tolfun": 0.0, "tolfunhist": 0.0, "tolstagnation": np.inf, "tolx": 0.0}
-    return cma.CMAEvolutionStrategy(np.zeros(dimension), SIGMA0, options)
+    return cma.CMAEvolutionStrategy(x0, SIGMA0, options)
 
 
-def _evolve(problem: Problem, config: CMAESConfig, seed, progress):
-    """Run pycma; returns (best preference matrix, best distance, best-so-far per generation, evaluations,
-    interrupted)."""
-    steps, n = problem.steps, problem.n_cirri
-    s0, prm, rules = problem.initial_state(), problem.kernel_params(), problem.rules
-    rng, no_draws = make_rng(seed), np.zeros(steps)
+@dataclass(frozen=True)
+class Start:
+    """Where an evolution starts: the state after ``done`` commands (the last one the 0-based
+    ``previous_leg``), the kernel parameters it plans with, and the old plan's remaining preference
+    rows (``warm``: the initial mean and the first candidate) or ``None`` (the zero matrix)."""
+
+    state: np.ndarray
+    previous_leg: int
+    done: int
+    prm: np.ndarray
+    warm: np.ndarray | None = None
+
+
+def _evolve(problem: Problem, config: CMAESConfig, seed, progress, rng, start: Start | None = None):
+    """Run pycma for the steps left after ``start`` (default: the whole horizon from the start; the first
+    plan has ``config.evaluations`` and pycma's seed :func:`cma_seed`, a re-plan fewer); returns (best preference matrix, best
+    distance, best-so-far per generation, evaluations, interrupted)."""
+    start = start or Start(problem.initial_state(), NO_LEG, 0, problem.kernel_params())
+    if start.done == 0:
+        budget, seed_option = config.evaluations, cma_seed(seed)
+    else:
+        budget = max(config.population, config.evaluations * (problem.steps - start.done) // problem.steps)
+        seed_option = _replan_cma_seed(seed, start.done)
+    steps, n, rules = problem.steps - start.done, problem.n_cirri, problem.rules
+    s0, prm, no_draws = start.state, start.prm, np.zeros(steps)
+
+    def decode(prefs, legs, gains):
+        return decode_batch(prefs, s0, start.previous_leg, prm, rules.min_attached, rules.no_repeat, rng, False,
+                            no_draws, legs, gains)
+
     legs = np.empty((config.population, steps), np.int64)
     gains = np.empty(config.population)
     best_prefs, best_gain, history, evaluations, interrupted = None, -np.inf, [], 0, False
+    if start.warm is not None:  # the old plan goes on competing: a re-plan never ends worse than it
+        best_prefs = start.warm.copy()
+        best_gain = float(decode(best_prefs[None], legs[:1], gains[:1])[0])
     saved = np.random.get_state()  # pycma seeds and draws from numpy's global generator
     try:
-        es = _strategy(steps * n, config, seed)
-        while evaluations + config.population <= config.evaluations and not es.stop():  # whole generations
+        x0 = np.zeros(steps * n) if start.warm is None else start.warm.ravel()
+        es = _strategy(x0, config, seed_option, budget)
+        while evaluations + config.population <= budget and not es.stop():  # whole generations
             candidates = es.ask()
             prefs = np.asarray(candidates).reshape(len(candidates), steps, n)
-            decode_batch(prefs, s0, prm, rules.min_attached, rules.no_repeat, rng, False, no_draws, legs, gains)
+            decode(prefs, legs, gains)
             es.tell(candidates, (-gains).tolist())  # pycma minimises
             evaluations += len(candidates)
             i = int(np.argmax(gains))
@@ -110,7 +155,7 @@ def _evolve(problem: Problem, config: CMAESConfig, seed, progress):
                 best_gain, best_prefs = float(gains[i]), prefs[i].copy()
             history.append(best_gain)
             if progress is not None:
-                progress(evaluations, config.evaluations)
+                progress(evaluations, budget)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -118,20 +163,59 @@ def _evolve(problem: Problem, config: CMAESConfig, seed, progress):
     return best_prefs, best_gain, history, evaluations, interrupted
 
 
+def _decoded_legs(problem: Problem, prefs: np.ndarray, start: Start, rng) -> np.ndarray:
+    """The 1-based legs that ``prefs`` decode to from ``start`` under its parameters (to a dead end)."""
+    legs = np.empty((1, prefs.shape[0]), np.int64)
+    rules = problem.rules
+    decode_batch(prefs[None], start.state, start.previous_leg, start.prm, rules.min_attached, rules.no_repeat, rng,
+                 False, np.zeros(prefs.shape[0]), legs, np.empty(1))
+    return legs[0][legs[0] != NO_LEG] + 1
+
+
+def _closed_loop_plan(problem: Problem, config: CMAESConfig, seed, rng, progress):
+    """:func:`gait_search.beam._closed_loop` with an evolution as the search; returns (1-based legs,
+    interrupted, extras of the first evolution, evaluations in all, re-plans)."""
+    world = problem.kernel_params()
+    model = world.copy()
+    model[PRM_P_SWITCH] = 1.0  # plan for the likely outcome: every command succeeds
+    draws = toggle_draws(problem.params, problem.steps, seed)
+    first, spent, current = {}, [0], {"prefs": None, "done": 0}  # the first evolution; evaluations; the plan
+
+    def search(state, prev, done):
+        warm = None if current["prefs"] is None else current["prefs"][done - current["done"]:]
+        start = Start(state.copy(), prev - 1, done, model, warm if warm is not None and len(warm) else None)
+        prefs, best_gain, history, evaluations, stopped = _evolve(problem, config, seed, None, rng, start)
+        spent[0] += evaluations
+        if not first:
+            first.update(generations=len(history), best_evaluated=best_gain, best_by_generation=history)
+        if prefs is None:
+            return np.empty(0, np.int64), True
+        current.update(prefs=prefs, done=done)
+        return _decoded_legs(problem, prefs, start, rng), stopped
+
+    legs, interrupted, replans = _closed_loop(
+        problem, search, lambda state, leg: domain_execute(state, leg - 1, 0.0, model),
+        lambda state, leg, t: domain_execute(state, leg - 1, draws[t], world), progress)
+    return legs, interrupted, first, spent[0], replans
+
+
 def cmaes_plan(problem: Problem, config: CMAESConfig | None = None, seed: int | None = 0, progress=None) -> Plan:
-    """The best gait CMA-ES finds in ``config.evaluations`` evaluations, executed in the world."""
+    """The best gait CMA-ES finds in ``config.evaluations`` evaluations; closed loop when ``p_switch < 1``."""
     config = config or CMAESConfig()
     t0 = time.perf_counter()
-    prefs, best_gain, history, evaluations, interrupted = _evolve(problem, config, seed, progress)
-    if prefs is None:  # stopped before the first generation was scored
-        raise KeyboardInterrupt
-    legs = np.empty((1, problem.steps), np.int64)
-    rules = problem.rules
-    decode_batch(prefs[None], problem.initial_state(), problem.kernel_params(), rules.min_attached,
-                 rules.no_repeat, make_rng(seed), True, toggle_draws(problem.params, problem.steps, seed), legs,
-                 np.empty(1))
+    rng = make_rng(seed)
+    if problem.params.p_switch >= 1.0:  # a deterministic walker: the plan is what happens
+        prefs, best_gain, history, evaluations, interrupted = _evolve(problem, config, seed, progress, rng)
+        if prefs is None:  # stopped before the first generation was scored
+            raise KeyboardInterrupt
+        executed = _decoded_legs(problem, prefs, Start(problem.initial_state(), NO_LEG, 0, problem.kernel_params()),
+                                 rng)
+        extras = {"generations": len(history), "best_evaluated": best_gain, "best_by_generation": history}
+    else:
+        executed, interrupted, extras, evaluations, replans = _closed_loop_plan(problem, config, seed, rng, progress)
+        extras["replans"] = replans
+        if len(executed) == 0 and interrupted:
+            raise KeyboardInterrupt
     elapsed = time.perf_counter() - t0
-    executed = legs[0][legs[0] != NO_LEG]
-    extras = {"evaluations": evaluations, "generations": len(history), "best_evaluated": best_gain,
-              "best_by_generation": history, "interrupted": interrupted}
-    return execute(problem, "cmaes", asdict(config), executed + 1, seed, elapsed, extras)
+    extras = {"evaluations": evaluations, **extras, "interrupted": interrupted}
+    return execute(problem, "cmaes", asdict(config), executed, seed, elapsed, extras)

@@ -15,7 +15,7 @@ from typing import Optional
 from walker.errors import WalkerInputError
 from gait_search.settings import check_choice, setting
 
-LEAF_MODES = ("zero", "committed", "rollout", "greedy")
+LEAF_MODES = ("zero", "committed", "rollout", "greedy", "learned")
 FINAL_CHOICES = ("visits", "value", "best")
 BACKUPS = ("mean", "max")
 PLAN_COMPLETIONS = ("greedy", "none")
@@ -37,7 +37,8 @@ class MCTSConfig:
     still produce: exact, as a command acts two steps later), ``rollout`` (``rollout_depth`` random
     legal commands, then the committed part) or ``greedy`` (the lag-aware greedy policy down to the
     depth limit plus ``rollout_depth`` steps: every leaf valued over the same span; slower, the
-    strongest). ``exploration`` is the UCB1 constant on sibling-normalised values (free of the
+    strongest) or ``learned`` (the committed part plus the steps left times a value network trained
+    offline on larson14, :mod:`gait_search.value`; one-leg commands, no chance nodes). ``exploration`` is the UCB1 constant on sibling-normalised values (free of the
     reward scale); large values make the search nearly breadth-first, which suits this
     deterministic, deceptive objective. The ``max`` backup suits a deterministic model: a good
     path is not averaged away.
@@ -87,13 +88,27 @@ class MCTSConfig:
 
 @dataclass(frozen=True)
 class BeamConfig:
-    """Beam search: keep the ``width`` best command sequences at every step."""
+    """Beam search: keep the ``width`` best command sequences at every step.
 
-    width: int = setting(1000, "Sequences kept per step.")
+    The default width depends on the problem: :data:`BEAM_WIDTH` sequences for one-leg commands,
+    :data:`JOINT_BEAM_WIDTH` for joint commands, where every state has up to 2^14 children (width
+    10 already reaches the best known joint gaits on larson14; see the README).
+    """
+
+    width: Optional[int] = setting(None, "Sequences kept per step [default: 1000 for one-leg commands, 10 with --max-legs > 1].")
 
     def __post_init__(self) -> None:
-        if self.width < 1:
+        if self.width is not None and self.width < 1:
             raise WalkerInputError(f"beam width must be >= 1, not {self.width}")
+
+    def resolved_width(self, joint: bool) -> int:
+        """The width used on a problem with (``joint``) or without joint commands."""
+        if self.width is not None:
+            return self.width
+        return JOINT_BEAM_WIDTH if joint else BEAM_WIDTH
+
+
+BEAM_WIDTH, JOINT_BEAM_WIDTH = 1000, 10
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ class Planner:
         summary: one line for ``walker --help`` and the command's help.
         config: the settings dataclass.
         run: ``"module:function"``; the function is ``f(problem, config, seed, progress) -> Plan``.
-        label: result-folder label from the settings (``mcts_<label>_steps20_seed0``).
+        label: result-folder label from the settings and the problem (``mcts_<label>_steps20_seed0``).
         command: whether the CLI offers it as ``walker NAME`` (the DQN has its own commands).
         warm_up: small settings that load every kernel the planner uses (sweeps call it in each worker).
     """
@@ -49,7 +49,7 @@ class Planner:
     summary: str
     config: type
     run: str
-    label: Callable[[object], str]
+    label: Callable[[object, object], str]
     command: bool = True
     warm_up: dict = field(default_factory=dict)
 
@@ -118,19 +118,20 @@ def _convert(kind, name: str, value, what: str):
 
 REGISTRY: dict[str, Planner] = {p.name: p for p in (
     Planner("mcts", "Rolling-horizon, depth-limited MCTS: the gait that carries the cell farthest in x.",
-            configs.MCTSConfig, "gait_search.mcts:mcts_plan", lambda c: f"depth{c.depth}",
+            configs.MCTSConfig, "gait_search.mcts:mcts_plan", lambda c, p: f"depth{c.depth}",
             warm_up={"depth": 2, "simulations": 8}),
     Planner("beam", "Beam search (batched physics): the optimality yardstick.",
-            configs.BeamConfig, "gait_search.beam:beam_plan", lambda c: f"width{c.width}", warm_up={"width": 4}),
+            configs.BeamConfig, "gait_search.beam:beam_plan", lambda c, p: f"width{c.resolved_width(p.rules.joint)}",
+            warm_up={"width": 4}),
     Planner("greedy", "One-step greedy planner.", configs.GreedyConfig, "gait_search.beam:greedy_plan",
-            lambda c: c.score),
+            lambda c, p: c.score),
     Planner("random", "A uniformly random legal gait.", configs.RandomConfig, "gait_search.baselines:random_plan",
-            lambda c: "legal"),
+            lambda c, p: "legal"),
     Planner("cmaes", "CMA-ES (pycma) over per-step leg preferences, decoded by the legal argmax.",
-            configs.CMAESConfig, "gait_search.cmaes:cmaes_plan", lambda c: f"evals{c.evaluations}",
+            configs.CMAESConfig, "gait_search.cmaes:cmaes_plan", lambda c, p: f"evals{c.evaluations}",
             warm_up={"population": 4, "evaluations": 8}),
     Planner("dqn", "A trained DQN, rolled out greedily.", configs.DQNPlayConfig, "gait_search.planners:play_dqn",
-            lambda c: "model", command=False),
+            lambda c, p: "model", command=False),
 )}
 
 

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from walker.gait import GaitRules
+from walker.params import WalkerParams
 from walker.model import simulate
 from gait_search import planners as registry
-from gait_search.cmaes import cma_seed, cmaes_plan, decode_batch
+from gait_search.cmaes import Start, _evolve, cma_seed, cmaes_plan, decode_batch
 from gait_search.configs import CMAESConfig
-from gait_search.domain import NO_LEG, Problem
+from gait_search.domain import NO_LEG, Problem, domain_execute
 from gait_search.rng import make_rng
 
 SMALL = CMAESConfig(population=20, evaluations=600)
@@ -71,8 +72,8 @@ def test_decoding_is_the_legal_argmax():
     prefs = np.tile(np.arange(problem.n_cirri, dtype=float), (1, 6, 1))  # always prefers the last leg
     legs, gains = np.empty((1, 6), np.int64), np.empty(1)
     rules = problem.rules
-    decode_batch(prefs, problem.initial_state(), problem.kernel_params(), rules.min_attached, rules.no_repeat,
-                 make_rng(0), False, np.zeros(6), legs, gains)
+    decode_batch(prefs, problem.initial_state(), NO_LEG, problem.kernel_params(), rules.min_attached,
+                 rules.no_repeat, make_rng(0), False, np.zeros(6), legs, gains)
     n = problem.n_cirri - 1
     assert legs[0].tolist() == [n, n - 1, n, n - 1, n, n - 1]  # no repeat: the second best every other step
     assert gains[0] == simulate(legs[0] + 1, problem.geometry, problem.params).distance_x
@@ -123,3 +124,60 @@ def test_compare_and_sweep_take_cmaes(cli, tmp_path):
     assert rc == 0, err
     rows = (tmp_path / "sw" / "sweep.csv").read_text().splitlines()
     assert rows[0].startswith("evaluations,seed,distance_x") and len(rows) == 5
+
+
+def test_decoding_continues_from_the_previous_leg():
+    problem = Problem.make(3, rules=GaitRules(min_attached=3, no_repeat=True))
+    n = problem.n_cirri - 1
+    prefs = np.tile(np.arange(problem.n_cirri, dtype=float), (1, 3, 1))
+    legs, gains = np.empty((1, 3), np.int64), np.empty(1)
+    rules = problem.rules
+    decode_batch(prefs, problem.initial_state(), n, problem.kernel_params(), rules.min_attached, rules.no_repeat,
+                 make_rng(0), False, np.zeros(3), legs, gains)
+    assert legs[0].tolist() == [n - 1, n, n - 1]  # the last leg was commanded just before: not again
+
+
+UNRELIABLE = WalkerParams(p_switch=0.8)
+
+
+def test_unreliable_commands_run_closed_loop_and_replay_from_the_seed():
+    problem = Problem.make(30, params=UNRELIABLE)
+    plan = cmaes_plan(problem, SMALL, seed=2)
+    again = cmaes_plan(problem, SMALL, seed=2)
+    assert plan.legs.tolist() == again.legs.tolist() and plan.distance_x == again.distance_x
+    assert len(plan.legs) == 30 and _obeys_rules(plan.legs, problem)
+    # `walker simulate --p-switch 0.8 --seed 2` gives the same distance: the world's own draws were used
+    assert simulate(plan.legs, problem.geometry, problem.params, seed=2).distance_x == plan.distance_x
+    assert plan.extras["replans"] >= 2  # some toggle of 30 failed (p = 0.8), and the rest was planned again
+    # a re-plan spends evaluations * (steps left) / steps, in whole generations
+    assert SMALL.evaluations < plan.extras["evaluations"] < plan.extras["replans"] * SMALL.evaluations
+
+
+def test_closed_loop_beats_the_open_loop_gait_on_the_same_draws():
+    problem = Problem.make(40, params=UNRELIABLE)
+    config = CMAESConfig(population=20, evaluations=1000)
+    for seed in (0, 1):
+        closed = cmaes_plan(problem, config, seed=seed)
+        # the open-loop gait: the first plan (made for reliable commands) executed blindly
+        reliable = Problem.make(40)
+        open_loop = cmaes_plan(reliable, config, seed=seed).legs
+        blind = simulate(open_loop, problem.geometry, problem.params, seed=seed).distance_x
+        assert closed.distance_x > blind
+
+
+def test_a_replan_is_never_worse_than_the_old_plan():
+    problem = Problem.make(12)
+    plan = cmaes_plan(problem, CMAESConfig(population=10, evaluations=100), seed=4)
+    old = np.random.default_rng(9).normal(size=(8, problem.n_cirri))  # the old plan's rows for the 8 steps left
+    state = problem.initial_state()
+    for leg in plan.legs[:4]:
+        domain_execute(state, leg - 1, 0.0, problem.kernel_params())
+    start = Start(state, int(plan.legs[3]) - 1, 4, problem.kernel_params(), old)
+    legs, gains = np.empty((1, 8), np.int64), np.empty(1)
+    rules = problem.rules
+    decode_batch(old[None], state, start.previous_leg, start.prm, rules.min_attached, rules.no_repeat, make_rng(9), False,
+                 np.zeros(8), legs, gains)  # what going on with the old plan walks
+    prefs, best, history, evaluations, _ = _evolve(problem, CMAESConfig(population=10, evaluations=100), 4, None,
+                                                   make_rng(4), start)
+    assert best >= gains[0] and all(h >= gains[0] for h in history)
+    assert evaluations == 60  # 100 * 8 / 12 = 66, in whole generations of 10

@@ -13,24 +13,30 @@ from hypothesis import strategies as st
 
 from walker.commands import is_legal, simulate_commands
 from walker.gait import GaitRules
-from walker.geometry import Geometry, default_geometry
+from walker.geometry import Geometry
 from walker.layout import MODE, block
 from walker.params import WalkerParams
 from walker.physics import command_legal, gait_state_of
 from gait_search.configs import MCTSConfig
 from gait_search.domain import Problem
+from gait_search.joint import grid_geometry
 from gait_search.mcts.joint import JointSearch, JointSearchTree, joint_mcts_plan
-from gait_search.mcts.joint_tree import NO_COMMAND, NO_NODE, PW_ALPHA, PW_K, project, sample_command
+from gait_search.mcts.joint_tree import (NO_COMMAND, NO_NODE, PW_ALPHA, PW_K, P_FLOOR, TEMPERATURE, Z_MAX,
+                                         best_subset, greedy_command, marginals_into, project, sample_command)
 from gait_search.rng import make_rng
 
 BEST_KNOWN_20 = 7.1233  # issue 9: larson14, 20 steps, every leg may move, by independent beam search
 
 
+# the 63-cirrus grid needs eta scaled with N: the default N k / eta = 63 * 2 / 20 = 6.3 >= 2 is
+# explicitly unstable; eta = 20 * 63 / 14 = 90 keeps larson14's ratio 1.4
+GRID_PARAMS = WalkerParams(eta=90.0)
+# issue 9: larson14, 20 steps, best known with --max-legs 2 / 3 / 4 (independent beam search)
+CAPPED_BEST_20 = {2: 5.266, 3: 5.810, 4: 6.620}
+
+
 def grid63() -> Geometry:
-    """63 cirri on a 9 x 7 grid over larson14's bounding box."""
-    lo, hi = default_geometry().bases.min(axis=0), default_geometry().bases.max(axis=0)
-    xs, ys = np.linspace(lo[0], hi[0], 9), np.linspace(lo[1], hi[1], 7)
-    return Geometry(tuple(f"c{i + 1}" for i in range(63)), np.array([(x, y) for y in ys for x in xs]), "grid63")
+    return grid_geometry(7, 9)
 
 
 def gait_states(plan) -> list[int]:
@@ -90,7 +96,7 @@ def children_of(tree, node) -> list[int]:
 
 
 def test_tree_grows_by_widening_on_63_cirri_without_2n_memory():
-    problem = Problem.make(20, geometry=grid63(), rules=GaitRules(3, True, 63))
+    problem = Problem.make(20, geometry=grid63(), params=GRID_PARAMS, rules=GaitRules(3, True, 63))
     search = JointSearch(problem, MCTSConfig(depth=4))
     state = problem.initial_state()
     tree = JointSearchTree(16, state, 0, 0)
@@ -120,11 +126,24 @@ def test_63_cirrus_plan_beats_one_leg_mcts():
     from gait_search.mcts import mcts_plan
 
     geometry = grid63()
-    joint = joint_mcts_plan(Problem.make(8, geometry=geometry, rules=GaitRules(3, True, 63)),
+    assert GRID_PARAMS.instability(63) is None and GRID_PARAMS.stability_ratio(63) == pytest.approx(1.4)
+    joint = joint_mcts_plan(Problem.make(8, geometry, GRID_PARAMS, GaitRules(3, True, 63)),
                             MCTSConfig(simulations=20), seed=0)
     assert_obeys_rules(joint)
-    one_leg = mcts_plan(Problem.make(8, geometry=geometry), MCTSConfig(simulations=20), seed=0)
-    assert joint.distance_x >= one_leg.distance_x
+    one_leg = mcts_plan(Problem.make(8, geometry, GRID_PARAMS), MCTSConfig(simulations=20), seed=0)
+    assert joint.distance_x >= one_leg.distance_x > 0  # a stable layout: both walk forward, finitely
+
+
+@pytest.mark.parametrize("cap", sorted(CAPPED_BEST_20))
+def test_a_capped_search_reaches_the_capped_best_known(cap):
+    """Under --max-legs 2 / 3 / 4 the default settings come within 1% of the issue's beam figures,
+    far above one cirrus per step (every one-leg gait is legal under any cap)."""
+    from gait_search.mcts import mcts_plan
+
+    plan = joint_mcts_plan(Problem.make(20, rules=GaitRules(3, True, cap)), MCTSConfig(), seed=0)
+    assert_obeys_rules(plan)
+    assert plan.distance_x >= 0.99 * CAPPED_BEST_20[cap]
+    assert plan.distance_x > mcts_plan(Problem.make(20), MCTSConfig(), seed=0).distance_x
 
 
 def test_reroot_keeps_the_subtree_statistics():
@@ -165,3 +184,62 @@ def test_projection_is_legal_and_keeps_legal_commands(gait, command, previous, m
         assert out == command
     sampled = int(sample_command(gait, previous, d, min_attached, no_repeat, max_legs, make_rng(gait)))
     assert sampled == NO_COMMAND or is_legal(gait, sampled, previous, 14, min_attached, no_repeat, max_legs)
+
+
+def brute_force_best(gait, keys, previous, n, min_attached, no_repeat, max_legs):
+    values = [sum(keys[i] for i in range(n) if c >> (n - 1 - i) & 1)
+              for c in range(1 << n) if is_legal(gait, c, previous, n, min_attached, no_repeat, max_legs)]
+    return max(values) if values else None
+
+
+commands_6 = st.integers(0, (1 << 6) - 1)
+
+
+@settings(max_examples=300, deadline=None)
+@given(gait=commands_6, previous=commands_6, min_attached=st.integers(0, 6), no_repeat=st.booleans(),
+       max_legs=st.integers(1, 6), keys=st.lists(st.floats(-1, 1), min_size=6, max_size=6))
+def test_best_subset_is_the_legal_command_with_the_largest_key_sum(gait, previous, min_attached, no_repeat,
+                                                                   max_legs, keys):
+    k = np.array(keys)
+    out = int(best_subset(gait, k, previous, min_attached, no_repeat, max_legs))
+    best = brute_force_best(gait, keys, previous, 6, min_attached, no_repeat, max_legs)
+    if best is None:
+        assert out == NO_COMMAND
+    else:
+        assert is_legal(gait, out, previous, 6, min_attached, no_repeat, max_legs)
+        assert sum(k[i] for i in range(6) if out >> (5 - i) & 1) == pytest.approx(best, abs=1e-12)
+
+
+def initial_marginals(max_legs):
+    problem = Problem.make(20, rules=GaitRules(3, True, max_legs))
+    s = problem.initial_state()
+    d = np.empty(14)
+    marginals_into(s, problem.kernel_params(), 0, 20, 0, True, d, np.empty(len(s)), np.zeros(14))
+    return int(gait_state_of(s)), d
+
+
+def test_unconstrained_samples_are_the_factorised_bernoulli():
+    """With no cap and no binding rule a sample holds leg i with probability sigmoid(z_i), z_i the
+    clipped delta_i / tau, independently of the other legs."""
+    gait, d = initial_marginals(14)
+    tau = TEMPERATURE * np.mean(np.abs(d))
+    p = 1 / (1 + np.exp(-np.clip(d / tau, -Z_MAX, Z_MAX)))
+    assert p.min() >= P_FLOOR - 1e-12 and p.max() <= 1 - P_FLOOR + 1e-12
+    rng, n_samples = make_rng(3), 4000
+    samples = np.array([[int(sample_command(gait, 0, d, 0, False, 14, rng)) >> (13 - i) & 1 for i in range(14)]
+                        for _ in range(n_samples)])
+    assert np.abs(samples.mean(axis=0) - p).max() < 4 * np.sqrt(0.25 / n_samples)  # 4 sd of a frequency
+
+
+def test_capped_samples_are_diverse_small_sets_led_by_the_mode():
+    """Under --max-legs 2 the proposal draws many different sets of at most two legs (projecting a
+    Bernoulli sample to its two best legs nearly always gave the mode), and the mode is the best
+    legal pair by marginal gain."""
+    gait, d = initial_marginals(2)
+    rng = make_rng(4)
+    samples = [int(sample_command(gait, 0, d, 3, True, 2, rng)) for _ in range(300)]
+    assert all(bin(c).count("1") <= 2 for c in samples)
+    assert len(set(samples)) >= 10
+    mode = int(greedy_command(gait, 0, d, 3, True, 2))
+    assert sum(d[i] for i in range(14) if mode >> (13 - i) & 1) == pytest.approx(
+        brute_force_best(gait, list(d), 0, 14, 3, True, 2))

@@ -101,6 +101,9 @@ def test_unstable_parameters_warn_in_one_line(cli):
     assert err.count("\n") == 1 and err.startswith("walker: warning: unstable") and "2.1" in err
     rc, _, err = cli("simulate", "--legs", "1", "--format", "json")
     assert rc == 0 and err == ""
+    # an input error prints its one line alone: the warning would only distract from it
+    line = assert_one_line_error(*cli("simulate", "--legs", "99", "--spring-constant", "3"))
+    assert "leg 99" in line
 
 
 def test_the_warned_regime_really_is_unstable():

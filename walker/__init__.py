@@ -10,7 +10,7 @@ import hooks); the Gymnasium environment ``walker/Euplotes-v0`` is registered by
 0.05
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["simulate", "simulate_states", "noisy_walk", "Walker", "Trajectory", "Geometry", "load_geometry",
            "default_geometry", "parse_geometry", "WalkerParams", "GaitRules", "WalkerInputError", "__version__"]

@@ -27,6 +27,22 @@ app = typer.Typer(
 from gait_search.cli import sim, search, render, learn, research  # noqa: E402,F401
 
 
+_WARNINGS: list[str] = []
+
+
+def warn(message: str) -> None:
+    """A one-line warning, printed when the command ends (an input error prints its one line alone)."""
+    _WARNINGS.append(message)
+
+
+def _flush_warnings(rc: int) -> int:
+    if rc != 2:
+        for message in _WARNINGS:
+            print(f"walker: warning: {message}", file=sys.stderr)
+    _WARNINGS.clear()
+    return rc
+
+
 def fail(message: str, code: int = 2) -> "typer.Exit":
     """Print one error line and return the Exit to raise."""
     print(f"walker: error: {message}", file=sys.stderr)
@@ -75,6 +91,11 @@ def _hide_flag_metavars() -> None:
 
 def main(argv=None) -> int:
     """Console entry point: run the app with one-line errors and exit status 2 for bad input."""
+    _WARNINGS.clear()
+    return _flush_warnings(_run(argv))
+
+
+def _run(argv) -> int:
     from walker.errors import WalkerInputError
 
     _hide_flag_metavars()

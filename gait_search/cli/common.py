@@ -96,8 +96,6 @@ _PHYSICS = {
 
 
 def build_model(values: dict) -> dict:
-    import sys
-
     from walker.geometry import load_geometry
     from walker.params import WalkerParams
 
@@ -108,7 +106,9 @@ def build_model(values: dict) -> dict:
     # a warning, not a refusal: a gait that never attaches all cirri at once may still be sound
     why = params.instability(geometry.n_cirri)
     if why:
-        print(f"walker: warning: unstable parameters: {why}", file=sys.stderr)
+        from gait_search.cli import warn
+
+        warn(f"unstable parameters: {why}")
     return {"geometry": geometry, "params": params}
 
 

@@ -42,7 +42,7 @@ def run_planner(planner: registry.Planner, settings, run, geometry, params, rule
 
     name = planner.name
     problem = Problem(geometry, params, rules, run.steps)
-    out = prepare_out_dir(run.out, f"{name}_{planner.label(settings)}_steps{run.steps}_seed{run.seed}",
+    out = prepare_out_dir(run.out, f"{name}_{planner.label(settings, problem)}_steps{run.steps}_seed{run.seed}",
                           run.overwrite)
     try:
         with progress_bar(f"{name} planning", total=run.steps) as update:

@@ -54,29 +54,25 @@ def decision_visits(visits, fail_child, c):
 
 
 @njit(cache=True)
-def chance_ucb(children, visits, reward, best_return, fail_child, node, p, exploration, gamma, rng):
-    """UCB1 over the decisions of fully expanded ``node`` on sibling-normalised expected Q."""
-    qmin = np.inf
-    qmax = -np.inf
+def chance_ucb(children, visits, reward, best_return, fail_child, node, p, exploration, gamma, rng, q):
+    """UCB1 over the decisions of fully expanded ``node`` on sibling-normalised expected Q (``q``: (N,)
+    scratch for the decisions' values, ``nan`` where the leg is no decision)."""
     for k in range(children.shape[1]):
         c = children[node, k]
-        if c >= 0:
-            q = chance_q(visits, reward, best_return, fail_child, c, p, gamma)
-            qmin = min(qmin, q)
-            qmax = max(qmax, q)
-    scale = qmax - qmin
+        q[k] = chance_q(visits, reward, best_return, fail_child, c, p, gamma) if c >= 0 else np.nan
+    low = np.nanmin(q)
+    scale = np.nanmax(q) - low
     log_n = math.log(visits[node])
     best = -np.inf
     chosen = -1
     ties = 0
     for k in range(children.shape[1]):
-        c = children[node, k]
-        if c < 0:
+        if np.isnan(q[k]):
             continue
-        q = chance_q(visits, reward, best_return, fail_child, c, p, gamma)
-        score = ((q - qmin) / scale if scale > 0 else 0.5) + exploration * math.sqrt(
-            log_n / decision_visits(visits, fail_child, c))
-        best, chosen, ties = offer_max(score, c, best, chosen, ties, rng)
+        c = children[node, k]
+        bonus = exploration * math.sqrt(log_n / decision_visits(visits, fail_child, c))
+        best, chosen, ties = offer_max(((q[k] - low) / scale if scale > 0 else 0.5) + bonus, c, best, chosen, ties,
+                                       rng)
     return chosen
 
 
@@ -96,25 +92,28 @@ def expand_failure(parent, action, step, visits, n_legal, n_open, reward, value_
 
 
 @njit(cache=True)
-def chance_backup(parent, visits, reward, value_sum, best_return, children, fail_child, leaf_value, leaf, root, value,
-                  p, gamma):
+def chance_backup(parent, step, visits, reward, value_sum, best_return, children, fail_child, leaf_value, leaf, root,
+                  value, p, gamma):
     """Record ``value`` as ``leaf``'s leaf value, then recompute ``V`` from ``leaf`` up to ``root``."""
     leaf_value[leaf] = value
     node = leaf
     ret = value
-    while True:
+    for _ in range(step[leaf] - step[root] + 1):  # both outcomes of a command sit one step below its node
         visits[node] += 1
         value_sum[node] += ret
-        v = leaf_value[node]
-        for k in range(children.shape[1]):
-            c = children[node, k]
-            if c >= 0:
-                v = max(v, chance_q(visits, reward, best_return, fail_child, c, p, gamma))
-        best_return[node] = v
-        if node == root:
-            break
+        best_return[node] = node_value(children, visits, reward, best_return, fail_child, leaf_value, node, p, gamma)
         ret = reward[node] + gamma * ret
         node = parent[node]
+
+
+@njit(cache=True, inline="always")
+def node_value(children, visits, reward, best_return, fail_child, leaf_value, node, p, gamma):
+    """``V(node)``: the max over its decisions of their expected value, and of its own leaf value."""
+    v = leaf_value[node]
+    for k in range(children.shape[1]):
+        if children[node, k] >= 0:
+            v = max(v, chance_q(visits, reward, best_return, fail_child, children[node, k], p, gamma))
+    return v
 
 
 @njit(cache=True)
@@ -126,6 +125,7 @@ def simulate_chance(parent, action, step, visits, n_legal, n_open, reward, value
     mask = np.zeros(children.shape[1], np.bool_)
     scratch = np.empty(states.shape[1])
     trial = np.empty(states.shape[1])
+    q = np.empty(children.shape[1])
     capacity = parent.shape[0]
     limit = min(step[root] + depth, horizon)
     for _ in range(n_sims):
@@ -142,7 +142,7 @@ def simulate_chance(parent, action, step, visits, n_legal, n_open, reward, value
                 fail_child[leaf] = NO_OUTCOME
                 n_nodes += 1
             else:
-                c = chance_ucb(children, visits, reward, best_return, fail_child, node, p, exploration, gamma, rng)
+                c = chance_ucb(children, visits, reward, best_return, fail_child, node, p, exploration, gamma, rng, q)
                 if uniform(rng) < p:
                     node = c
                 elif fail_child[c] >= 0:
@@ -154,23 +154,9 @@ def simulate_chance(parent, action, step, visits, n_legal, n_open, reward, value
                     n_nodes += 1
         value = evaluate(action, step, states, leaf, leaf_mode, prm, limit, horizon, rollout_depth, gamma,
                          min_attached, no_repeat, rng, scratch, trial, mask)
-        chance_backup(parent, visits, reward, value_sum, best_return, children, fail_child, leaf_value, leaf, root,
+        chance_backup(parent, step, visits, reward, value_sum, best_return, children, fail_child, leaf_value, leaf, root,
                       value, p, gamma)
     return n_nodes
-
-
-@njit(cache=True)
-def chance_choose(visits, reward, best_return, children, fail_child, root, p, gamma, rng):
-    """The root's command (0-based) of the best expected value, ties at random; -1 if none."""
-    best = -np.inf
-    chosen = -1
-    ties = 0
-    for k in range(children.shape[1]):
-        c = children[root, k]
-        if c >= 0 and visits[c] > 0:
-            best, chosen, ties = offer_max(chance_q(visits, reward, best_return, fail_child, c, p, gamma), k, best,
-                                           chosen, ties, rng)
-    return chosen
 
 
 class ChanceTree:
@@ -203,5 +189,11 @@ class ChanceTree:
         return self.n_nodes - before
 
     def choose(self, p, gamma, rng) -> int:
+        """The root's command (0-based) of the best expected value, ties at random; -1 if none
+        (UCB1 without exploration: the argmax of the normalised expected values)."""
         t = self.tree
-        return int(chance_choose(t.visits, t.reward, t.best_return, t.children, self.fail_child, 0, p, gamma, rng))
+        if t.visits[0] == 0 or t.n_legal[0] == 0:
+            return -1
+        c = chance_ucb(t.children, t.visits, t.reward, t.best_return, self.fail_child, 0, p, 0.0, gamma, rng,
+                       np.empty(t.children.shape[1]))
+        return int(t.action[c]) if c >= 0 else -1

@@ -108,6 +108,18 @@ class JointSearch:
         return float(complete_joint(state, t, self.problem.steps, previous, plan, self.problem.steps - t,
                                     self.model, *self.rules))
 
+    def seed_incumbent(self, state) -> np.ndarray:
+        """The first incumbent: the better of the joint greedy plan and the one-leg greedy plan
+        (legal under any cap), so the loop never starts below one cirrus at a time."""
+        best_plan, best_value = None, -np.inf
+        for greedy_cap in (self.problem.rules.max_legs, 1):
+            plan = np.full(self.problem.steps, NO_COMMAND, np.int64)
+            value = float(complete_joint(state, 0, self.problem.steps, START_COMMAND, plan, 0, self.model,
+                                         self.rules[0], self.rules[1], greedy_cap))
+            if best_plan is None or value > best_value:
+                best_plan, best_value = plan, value
+        return best_plan
+
     def fortify(self, search: JointSearchTree, plan, value) -> tuple[float, bool]:
         t = search.tree
         best, replaced = fortify_joint(t.first_child, t.next_sibling, t.action, t.step, t.visits, t.reward,
@@ -145,7 +157,7 @@ def joint_mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: in
     root_visits: list[int] = []
     improvements = 0
     interrupted = False
-    incumbent = np.full(problem.steps, NO_COMMAND, np.int64) if config.plan_completion == "greedy" else None
+    incumbent = search.seed_incumbent(state) if config.plan_completion == "greedy" else None
     t_start = time.perf_counter()
     try:
         for t in range(problem.steps):

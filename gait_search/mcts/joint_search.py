@@ -220,8 +220,9 @@ def fortify_joint(first_child, next_sibling, action, step, visits, reward, value
                   model, gamma, use_max, n_candidates, min_attached, no_repeat, max_legs, incumbent,
                   incumbent_return):
     """Bertsekas' fortified rollout (:mod:`gait_search.mcts.incumbent`) for joint commands: the best
-    stored path below each of the ``n_candidates`` best root children (0: all), completed by the
-    joint greedy, replaces the incumbent ``incumbent[step[0]:]`` if its exact return is larger.
+    stored path below each of the ``n_candidates`` best root children (0: all), and each of its
+    prefixes (as the one-leg :func:`gait_search.mcts.incumbent.fortify`), completed by the joint
+    greedy, replaces the incumbent ``incumbent[step[0]:]`` if its exact return is larger.
     Returns ``(new incumbent return, whether it was replaced)``."""
     t0 = step[0]
     count = 0
@@ -241,6 +242,7 @@ def fortify_joint(first_child, next_sibling, action, step, visits, reward, value
         c = next_sibling[c]
     order = np.argsort(-window, kind="mergesort")
     work = incumbent.copy()
+    path = np.empty_like(incumbent)
     best, replaced = incumbent_return, False
     for i in range(count if n_candidates == 0 else min(n_candidates, count)):
         if window[order[i]] == -np.inf:
@@ -248,13 +250,15 @@ def fortify_joint(first_child, next_sibling, action, step, visits, reward, value
         depth = 0
         node = roots[order[i]]
         while node != NO_NODE:
-            work[t0 + depth] = action[node]
+            path[depth] = action[node]
             depth += 1
             node = best_joint_child(first_child, next_sibling, visits, reward, value_sum, best_return, node, gamma,
                                     use_max)
-        value = complete_joint(states[0], t0, horizon, action[0], work, depth, model, min_attached, no_repeat,
-                               max_legs)
-        if value > best + IMPROVEMENT:
-            best, replaced = value, True
-            incumbent[t0:horizon] = work[t0:horizon]
+        for d in range(depth, 0, -1):  # the whole path, then each shorter prefix: less window-exploiting
+            work[t0:t0 + d] = path[:d]
+            value = complete_joint(states[0], t0, horizon, action[0], work, d, model, min_attached, no_repeat,
+                                   max_legs)
+            if value > best + IMPROVEMENT:
+                best, replaced = value, True
+                incumbent[t0:horizon] = work[t0:horizon]
     return best, replaced

@@ -5,16 +5,21 @@ node has up to 2^N children: far too many to tabulate. The tree therefore stores
 growable list per node (``first_child`` / ``next_sibling`` arrays): a node holds only the children
 progressive widening has let it sample, about ``PW_K * visits^PW_ALPHA`` of them.
 
-Children are sampled from a *proposal*, a factorised per-leg Bernoulli distribution as in Sampled
-MuZero (Hubert et al. 2021): leg i is in the sample with probability ``sigmoid(delta_i / tau)``
-(clipped to ``[P_FLOOR, 1 - P_FLOOR]``), where ``delta_i`` is the lag-aware marginal gain of
-toggling leg i alone (its step plus the ``LAG`` committed steps, against the empty command). The
-marginals are computed once per node (N + 1 short evaluations) and cached in ``deltas``. A sample is
-then *projected* to legality (:func:`project`): legs of the previous command are dropped (no
-repeat), a missing attachment is made up by the best attach or by dropping the worst release
-(whichever the additive model prefers), and the worst legs are dropped down to ``max_legs``.
-The proposal's mode, every leg with a positive marginal, projected, is the lag-aware joint greedy
-command (:func:`greedy_command`), and every node's first child.
+Children are sampled from a *proposal*, a factorised per-leg distribution as in Sampled MuZero
+(Hubert et al. 2021): leg i gets the logit ``z_i = delta_i / tau`` (clipped so that its
+probability stays in ``[P_FLOOR, 1 - P_FLOOR]``), where ``delta_i`` is the lag-aware marginal gain
+of toggling leg i alone (its step plus the ``LAG`` committed steps, against the empty command). The
+marginals are computed once per node (N + 1 short evaluations) and cached in ``deltas``.
+
+The rules are met by construction, not by repairing a sample: :func:`best_subset` finds the legal
+command with the largest summed per-leg key exactly (the rules depend only on how many legs are
+released and attached), in O(N log N). The proposal's mode (:func:`greedy_command`, every node's
+first child) is the best subset of the marginals: under a cap ``max_legs`` the K best legs by gain,
+the lag-aware joint greedy command. A sample (:func:`sample_command`) is the best subset of the
+logits plus logistic noise: uncapped (and with the attachment minimum not binding), exactly the
+independent Bernoulli(sigmoid(z_i)) draw; under a cap, the K legs with the largest noisy keys, so
+small sets are sampled as well as large ones.
+:func:`project` maps any command to the nearest legal one (itself when legal).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from numba import njit
 from walker.layout import LAG
 from walker.params import PRM_P_SWITCH
 from walker.physics import command_legal, committed_gain, n_cirri_of, popcount, step_command_inplace
-from gait_search.joint import leg_mask
+from gait_search.joint import allowed_legs, leg_mask
 from gait_search.rng import uniform
 
 NO_NODE = -1  # an empty link (no parent, child or sibling)
@@ -36,6 +41,7 @@ NO_COMMAND = -1  # "no command chosen": 0 is a command (the empty one)
 # progressive widening (seed 001): a node may hold ceil(PW_K * max(visits, 1)^PW_ALPHA) children
 PW_K, PW_ALPHA = 1.0, 0.5
 P_FLOOR = 0.04  # every allowed leg keeps this much probability: the marginal misjudges attaching
+Z_MAX = math.log((1.0 - P_FLOOR) / P_FLOOR)  # the logit bound that keeps P_FLOOR
 TEMPERATURE = 0.5  # tau, in units of the mean |marginal| at the node
 DUPLICATE_LIMIT = 16  # samples that repeat a child before a node stops widening
 # a node's widening state
@@ -130,85 +136,105 @@ def marginals_into(s, prm, t, horizon, previous_command, no_repeat, out, trial, 
     n = out.shape[0]
     base = lagged_score(s, np.int64(0), prm, t, horizon, trial, zeros)
     for i in range(n):
-        if no_repeat and previous_command & leg_mask(i, n):
+        if no_repeat and previous_command & leg_mask(n, i):
             out[i] = -np.inf
         else:
-            out[i] = lagged_score(s, leg_mask(i, n), prm, t, horizon, trial, zeros) - base
+            out[i] = lagged_score(s, leg_mask(n, i), prm, t, horizon, trial, zeros) - base
+
+
+@njit(cache=True)
+def best_subset(gait, keys, previous_command, min_attached, no_repeat, max_legs):
+    """The legal command with the largest sum of its legs' ``keys`` (``-inf``: a leg it may not
+    use), or ``NO_COMMAND``: exact for an additive score, in O(N log N) for any N.
+
+    The rules depend only on how many attached legs ``r`` it releases and moving legs ``a`` it
+    attaches (``r + a <= max_legs``, ``attached - r + a >= min_attached``, ``r + a >= 1`` when
+    ``max_legs = 1``), and for given ``(r, a)`` the best command takes the ``r`` best releases and
+    the ``a`` best attaches. So each ``r`` is tried with the best feasible ``a`` (the count of
+    positive attach keys, clipped to the feasible range: the prefix sums are concave).
+    """
+    n = keys.shape[0]
+    allowed = allowed_legs(n, previous_command, no_repeat)
+    release_key, attach_key = np.empty(n), np.empty(n)
+    release_bit, attach_bit = np.empty(n, np.int64), np.empty(n, np.int64)
+    n_release, n_attach = 0, 0
+    for i in range(n):
+        b = leg_mask(n, i)
+        if not allowed & b or keys[i] == -np.inf:
+            continue
+        if gait & b:  # a moving leg: the command attaches it
+            attach_key[n_attach], attach_bit[n_attach] = keys[i], b
+            n_attach += 1
+        else:
+            release_key[n_release], release_bit[n_release] = keys[i], b
+            n_release += 1
+    by_release = np.argsort(-release_key[:n_release], kind="mergesort")
+    by_attach = np.argsort(-attach_key[:n_attach], kind="mergesort")
+    attach_sum = np.zeros(n_attach + 1)
+    positive_attaches = 0
+    for j in range(n_attach):
+        attach_sum[j + 1] = attach_sum[j] + attach_key[by_attach[j]]
+        positive_attaches += attach_key[by_attach[j]] > 0
+    slack = n - popcount(gait) - min_attached  # releases the attached count can spare
+    need = 1 if max_legs <= 1 else 0  # the empty command is legal only with max_legs > 1
+    best, best_r, best_a = -np.inf, -1, -1
+    release_sum = 0.0
+    for r in range(min(n_release, max_legs) + 1):
+        if r > 0:
+            release_sum += release_key[by_release[r - 1]]
+        lo, hi = max(0, r - slack, need - r), min(n_attach, max_legs - r)
+        if lo > hi:
+            continue
+        a = min(max(positive_attaches, lo), hi)
+        if release_sum + attach_sum[a] > best:
+            best, best_r, best_a = release_sum + attach_sum[a], r, a
+    if best_r < 0:
+        return NO_COMMAND
+    command = np.int64(0)
+    for j in range(best_r):
+        command |= release_bit[by_release[j]]
+    for j in range(best_a):
+        command |= attach_bit[by_attach[j]]
+    return command
 
 
 @njit(cache=True)
 def project(gait, command, previous_command, deltas, min_attached, no_repeat, max_legs):
-    """The legal command nearest ``command`` by the marginals ``deltas``, or ``NO_COMMAND``.
-
-    Drops the previous command's legs (no repeat); while too few cirri would stay attached, adds
-    the best attach (a moving leg) if it and the worst release in the command gain together, else
-    drops that release; then drops the worst legs down to ``max_legs`` (a release first: dropping
-    it never costs an attachment).
-    """
+    """The legal command nearest ``command`` (itself if legal), or ``NO_COMMAND``: the
+    :func:`best_subset` that keeps the most of its legs, then adds the fewest others (the
+    attaches the attachment minimum forces), ties broken by the marginals ``deltas``."""
     n = deltas.shape[0]
-    if no_repeat:
-        command &= ~previous_command
-    attached = n - popcount(gait ^ command)
-    while attached < min_attached:
-        worst_release, best_attach = -1, -1
-        for i in range(n):
-            b = leg_mask(i, n)
-            if command & b:
-                if not gait & b and (worst_release < 0 or deltas[i] < deltas[worst_release]):
-                    worst_release = i
-            elif gait & b and not (no_repeat and previous_command & b):
-                if best_attach < 0 or deltas[i] > deltas[best_attach]:
-                    best_attach = i
-        if best_attach >= 0 and (worst_release < 0 or deltas[worst_release] + deltas[best_attach] > 0):
-            command |= leg_mask(best_attach, n)
-        elif worst_release >= 0:
-            command &= ~leg_mask(worst_release, n)
-        else:
-            return NO_COMMAND
-        attached += 1
-    while popcount(command) > max_legs:
-        worst = -1
-        for i in range(n):
-            b = leg_mask(i, n)
-            # an attach may go only while the attachment minimum survives it
-            if command & b and (not gait & b or attached > min_attached):
-                releasing = not gait & b
-                if worst < 0:
-                    worst = i
-                else:
-                    worst_releasing = not gait & leg_mask(worst, n)
-                    if (releasing and not worst_releasing) or (releasing == worst_releasing
-                                                               and deltas[i] < deltas[worst]):
-                        worst = i
-        if worst < 0:
-            return NO_COMMAND
-        if gait & leg_mask(worst, n):
-            attached -= 1
-        command &= ~leg_mask(worst, n)
     if command_legal(gait, n, command, previous_command, min_attached, no_repeat, max_legs):
         return command
-    return NO_COMMAND
+    big = 1.0
+    for i in range(n):
+        if deltas[i] > -np.inf:
+            big += 2.0 * abs(deltas[i])
+    keys = np.empty(n)
+    for i in range(n):
+        keys[i] = deltas[i] + (big if command & leg_mask(n, i) else -big)
+    return best_subset(gait, keys, previous_command, min_attached, no_repeat, max_legs)
 
 
 @njit(cache=True)
 def greedy_command(gait, previous_command, deltas, min_attached, no_repeat, max_legs):
-    """The proposal's mode: every leg with a positive marginal, projected (the empty command if that
-    fails and it is legal; ``NO_COMMAND`` if neither is)."""
-    n = deltas.shape[0]
-    command = np.int64(0)
-    for i in range(n):
-        if deltas[i] > 0:
-            command |= leg_mask(i, n)
-    out = project(gait, command, previous_command, deltas, min_attached, no_repeat, max_legs)
-    if out == NO_COMMAND and command_legal(gait, n, np.int64(0), previous_command, min_attached, no_repeat,
-                                           max_legs):
-        return np.int64(0)
-    return out
+    """The proposal's mode: the legal command with the largest summed marginal (every leg with a
+    positive marginal when the rules allow; under a cap the ``max_legs`` best), or ``NO_COMMAND``."""
+    return best_subset(gait, deltas, previous_command, min_attached, no_repeat, max_legs)
 
 
 @njit(cache=True)
 def sample_command(gait, previous_command, deltas, min_attached, no_repeat, max_legs, rng):
-    """A command drawn from the per-leg Bernoulli proposal, projected (``NO_COMMAND`` if none)."""
+    """A command drawn from the per-leg proposal, legal by construction (``NO_COMMAND`` if none).
+
+    Leg i gets the key ``z_i + L_i``, ``z_i = delta_i / tau`` clipped to ``+-Z_MAX`` and ``L_i``
+    standard logistic noise; the sample is the :func:`best_subset` of the keys. Uncapped and
+    unconstrained that is every leg with a positive key, i.e. leg i with probability
+    ``sigmoid(z_i)`` (in ``[P_FLOOR, 1 - P_FLOOR]``), independently: the factorised Bernoulli.
+    Under a cap it keeps the ``max_legs`` largest *noisy* keys, so small sets are sampled as
+    readily as large ones (projecting a Bernoulli sample to the best ``max_legs`` would
+    almost always give the mode again).
+    """
     n = deltas.shape[0]
     scale = 0.0
     finite = 0
@@ -217,15 +243,14 @@ def sample_command(gait, previous_command, deltas, min_attached, no_repeat, max_
             scale += abs(deltas[i])
             finite += 1
     tau = TEMPERATURE * max(scale / max(finite, 1), 1e-300)
-    command = np.int64(0)
+    keys = np.empty(n)
     for i in range(n):
         if deltas[i] == -np.inf:
+            keys[i] = -np.inf
             continue
-        z = max(-50.0, min(50.0, deltas[i] / tau))
-        p = min(1.0 - P_FLOOR, max(P_FLOOR, 1.0 / (1.0 + math.exp(-z))))
-        if uniform(rng) < p:
-            command |= leg_mask(i, n)
-    return project(gait, command, previous_command, deltas, min_attached, no_repeat, max_legs)
+        u = min(max(uniform(rng), 1e-300), 1.0 - 1e-16)
+        keys[i] = max(-Z_MAX, min(Z_MAX, deltas[i] / tau)) + math.log(u / (1.0 - u))
+    return best_subset(gait, keys, previous_command, min_attached, no_repeat, max_legs)
 
 
 @njit(cache=True)

@@ -14,6 +14,7 @@ LEAF_ZERO = 0  # nothing (the study's)
 LEAF_COMMITTED = 1  # the displacement the forces in place will still produce (exact)
 LEAF_ROLLOUT = 2  # random legal commands, then the committed part
 LEAF_GREEDY = 3  # the lagged-greedy policy to a fixed depth, then the committed part
+LEAF_LEARNED = 4  # the committed part plus steps left times the learned value (gait_search.value)
 
 # final choice: which root child becomes the real command
 FINAL_VISITS = 0  # most visits
@@ -24,7 +25,8 @@ FINAL_BEST = 2  # best return seen below it
 BACKUP_MEAN = 0  # the mean of the returns through it (classic UCT)
 BACKUP_MAX = 1  # their max (a deterministic model: a good path is not averaged away)
 
-LEAF_CODES = {"zero": LEAF_ZERO, "committed": LEAF_COMMITTED, "rollout": LEAF_ROLLOUT, "greedy": LEAF_GREEDY}
+LEAF_CODES = {"zero": LEAF_ZERO, "committed": LEAF_COMMITTED, "rollout": LEAF_ROLLOUT, "greedy": LEAF_GREEDY,
+              "learned": LEAF_LEARNED}
 FINAL_CODES = {"visits": FINAL_VISITS, "value": FINAL_VALUE, "best": FINAL_BEST}
 BACKUP_CODES = {"mean": BACKUP_MEAN, "max": BACKUP_MAX}
 

@@ -8,6 +8,7 @@ from dataclasses import asdict
 import numpy as np
 
 from walker.model import toggle_draws
+from walker.errors import WalkerInputError
 from walker.params import PRM_P_SWITCH
 from gait_search.configs import MCTSConfig
 from gait_search.domain import NO_LEG, Problem, domain_execute
@@ -51,11 +52,12 @@ class SearchTree:
         self.tree, self.spare = self.spare, self.tree
 
 
-def _load_kernels(tree: Tree, prm, rules, rng) -> None:
+def _load_kernels(tree: Tree, prm, rules, rng, value_args) -> None:
     """Call every kernel once on a throw-away copy so that loading compiled code (numba's disk
     cache, or a first compilation) is not counted as search time."""
     scratch = Tree(*(a.copy() for a in tree))
-    simulate(*scratch, 1, 0, 0, prm, 1, 1, 1.0, 1.0, 0, 0, 0, rules.min_attached, rules.no_repeat, rng.copy())
+    simulate(*scratch, 1, 0, 0, prm, 1, 1, 1.0, 1.0, 0, 0, 0, rules.min_attached, rules.no_repeat, rng.copy(),
+             *value_args)
     choose(scratch.visits, scratch.reward, scratch.value_sum, scratch.best_return, scratch.children, 0, 0, 1.0,
            rng.copy())
     reroot(*scratch, 0, *(a.copy() for a in scratch))
@@ -74,6 +76,22 @@ def _load_chance_kernels(problem: Problem, prm, state, rng) -> None:
     scratch = ChanceTree(new_tree(state, 0, 8, problem.n_cirri, rules.min_attached, rules.no_repeat, NO_LEG))
     scratch.simulate(4, prm, 0.5, 2, MCTSConfig(depth=2), LEAF_CODES["committed"], rules, rng.copy())
     scratch.choose(0.5, 1.0, rng.copy())
+
+
+def _value_args(problem: Problem, config: MCTSConfig) -> tuple:
+    """``(weights, inv_len, rim)`` for :func:`simulate`: the shipped value network for ``leaf="learned"``
+    (:mod:`gait_search.value`), placeholder weights otherwise."""
+    from gait_search.value.net import load, n_features, placeholder
+
+    if config.leaf != "learned":
+        return tuple(placeholder()), 1.0, 1.0
+    if config.chance:
+        raise WalkerInputError("leaf learned is not offered with chance nodes; drop --chance or pick another --leaf")
+    net = load()
+    if net.mean.shape[0] != n_features(problem.n_cirri):
+        raise WalkerInputError(f"leaf learned: the value network was trained for another number of cirri, not "
+                               f"{problem.n_cirri}")
+    return tuple(net), 1.0 / problem.params.detachment_length, 0.5 * problem.geometry.span
 
 
 class Incumbent:
@@ -119,6 +137,9 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
     if problem.rules.joint:
         from gait_search.mcts.joint import joint_mcts_plan
 
+        if config is not None and config.leaf == "learned":
+            raise WalkerInputError("leaf learned is for one-leg commands; drop --max-legs or pick another --leaf")
+
         return joint_mcts_plan(problem, config, seed, progress)
     config = config or MCTSConfig()
     rules = problem.rules
@@ -133,7 +154,8 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
     legs: list[int] = []
     root_visits: list[int] = []
     interrupted = False
-    _load_kernels(search.tree, prm, rules, rng)
+    value_args = _value_args(problem, config)
+    _load_kernels(search.tree, prm, rules, rng, value_args)
     p_switch = problem.params.p_switch
     chance = config.chance and 0.0 < p_switch < 1.0  # otherwise every outcome is certain: the plain tree
     if chance:
@@ -163,7 +185,7 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
                     search.n_nodes = int(simulate(*search.tree, search.n_nodes, 0, want, tree_prm, problem.steps,
                                                   config.depth, config.exploration, config.gamma, backup_mode,
                                                   leaf_mode, config.rollout_depth, rules.min_attached,
-                                                  rules.no_repeat, rng))
+                                                  rules.no_repeat, rng, *value_args))
                 done += want
                 if config.time_budget is None:
                     if done >= config.simulations:

@@ -7,7 +7,8 @@ Each kernel takes the tree arrays it reads, named like the :class:`Tree` fields.
   ``V = best_return`` for the ``max`` backup) while the node is fully expanded, stopping at the
   depth limit or the horizon;
 - :func:`expand` adds a random untried legal child there (its snapshot stepped once);
-- :func:`evaluate` values the leaf by the leaf mode (``LEAF_*`` in :mod:`.modes`);
+- :func:`evaluate` values the leaf by the leaf mode (``LEAF_*`` in :mod:`.modes`; ``LEAF_LEARNED``:
+  :func:`gait_search.value.net.learned_leaf`, called by :func:`simulate` with the weights);
 - :func:`backup` adds the return to every node on the path.
 
 :func:`simulate` runs that loop; :func:`choose` picks the real command at the root. Every tie
@@ -23,9 +24,10 @@ from numba import njit
 
 from gait_search.domain import LAG, domain_committed, domain_legal, domain_step
 from gait_search.mcts.modes import (BACKUP_MAX, FINAL_BEST, FINAL_VISITS, LEAF_COMMITTED, LEAF_GREEDY,
-                                    LEAF_ROLLOUT)
+                                    LEAF_LEARNED, LEAF_ROLLOUT)
 from gait_search.mcts.tree import UNEXPANDED, borrowing_kernel, copy_state, init_node, q_value
 from gait_search.rng import offer_max, random_true
+from gait_search.value.net import learned_leaf
 
 
 @borrowing_kernel
@@ -166,14 +168,19 @@ def backup(parent, visits, reward, value_sum, best_return, node, root, value, ga
 @njit(cache=True)
 def simulate(parent, action, step, visits, n_legal, n_open, reward, value_sum, best_return, states, children,
              n_nodes, root, n_sims, prm, horizon, depth, exploration, gamma, backup_mode, leaf_mode, rollout_depth,
-             min_attached, no_repeat, rng):
+             min_attached, no_repeat, rng, net, inv_len, rim):
     """Run up to ``n_sims`` simulations from ``root``; returns the new node count.
 
-    Stops early when the tree is full (a simulation adds at most one node).
+    Stops early when the tree is full (a simulation adds at most one node). ``net`` (the weights of
+    :class:`gait_search.value.net.ValueNet` as a tuple), ``inv_len`` and ``rim`` (the observation's
+    scales) serve ``LEAF_LEARNED``; the other leaf modes ignore them.
     """
     mask = np.zeros(children.shape[1], np.bool_)
     scratch = np.empty(states.shape[1])
     trial = np.empty(states.shape[1])
+    obs = np.empty(net[0].shape[0] - 1, np.float32)  # the value's scratch: observation, features, hidden rows
+    features = np.empty(net[0].shape[0])
+    hidden1, hidden2 = np.empty(net[3].shape[0]), np.empty(net[3].shape[0])
     capacity = parent.shape[0]
     limit = min(step[root] + depth, horizon)
     use_max = backup_mode == BACKUP_MAX
@@ -186,8 +193,12 @@ def simulate(parent, action, step, visits, n_legal, n_open, reward, value_sum, b
             node = expand(parent, action, step, visits, n_legal, n_open, reward, value_sum, best_return, states,
                           children, node, n_nodes, prm, min_attached, no_repeat, rng, mask)
             n_nodes += 1
-        value = evaluate(action, step, states, node, leaf_mode, prm, limit, horizon, rollout_depth, gamma,
-                         min_attached, no_repeat, rng, scratch, trial, mask)
+        if leaf_mode == LEAF_LEARNED:
+            value = learned_leaf(states[node], action[node], horizon - step[node], prm, inv_len, rim, net, obs,
+                                 features, hidden1, hidden2)
+        else:
+            value = evaluate(action, step, states, node, leaf_mode, prm, limit, horizon, rollout_depth, gamma,
+                             min_attached, no_repeat, rng, scratch, trial, mask)
         backup(parent, visits, reward, value_sum, best_return, node, root, value, gamma)
     return n_nodes
 
