@@ -21,7 +21,7 @@ from gait_search.cmaes import cmaes_plan
 from gait_search.configs import CMAESConfig, GreedyConfig
 from gait_search.domain import Problem
 from gait_search.mcts import MCTSConfig, mcts_plan
-from gait_search.reference import BEST_KNOWN, SOURCE, SOURCES
+from gait_search.reference import BEST_GAITS, BEST_KNOWN, MCTS_SOURCE, SOURCE
 from gait_search.stats import sample_sd
 from gait_search.cli.common import format_seconds
 
@@ -67,30 +67,28 @@ def main() -> None:
             t = np.array([p.search_seconds for p in plans])
             print(f"| {name} | {steps} | {d.mean():.4f} ± {sample_sd(d):.4f} | {d.mean() / best:.2%} | "
                   f"{format_seconds(t.mean())} | `{flags}` |", flush=True)
-        print(f"| best known ({SOURCES.get(steps, SOURCE)}) | {steps} | {best:.4f} | 100% | | |")
+        print(f"| best known ({MCTS_SOURCE if steps in BEST_GAITS else SOURCE}) | {steps} | {best:.4f} | 100% | | |")
     if not args.no_sweeps:
         sweeps()
 
 
 def sweeps() -> None:
-    """The two sweeps the README quotes: the exploration constant, and depth under the study's settings."""
-    print("\nexploration constant, default MCTS, 100 steps, seeds 0-9 (mean distance):")
+    """The sweeps the README quotes: the exploration constant (last round's default MCTS, no plan
+    completion, where it mattered), and depth under the study's settings (also without plan completion)."""
+    print("\nexploration constant, MCTS without plan completion, 100 steps, seeds 0-9 (mean distance):")
     problem = Problem.make(100)
     for c in (0.5, 1.0, 2.0, 4.0, 8.0):
-        d = [mcts_plan(problem, MCTSConfig(exploration=c), s).distance_x for s in range(10)]
+        d = [mcts_plan(problem, MCTSConfig(exploration=c, plan_completion="none"), s).distance_x for s in range(10)]
         print(f"  c = {c:<4}  {np.mean(d):.4f}")
-    print("\nsimulations per step, default MCTS, 100 steps, seeds 0-9 (mean distance, mean search time):")
-    for sims in (30, 100, 300, 1000, 3000):
-        plans = [mcts_plan(problem, MCTSConfig(simulations=sims), s) for s in range(10)]
-        print(f"  {sims:5d} sims  {np.mean([p.distance_x for p in plans]):.4f}  "
-              f"{np.mean([p.search_seconds for p in plans]):.3f} s")
-    print("\ndepth, study-like MCTS (zero leaf, mean backup, mean-value choice, c = 1), 15 steps, seeds 0-9:")
+    print("\ndepth, study-like MCTS (zero leaf, mean backup, mean-value choice, c = 1, no plan completion), "
+          "15 steps, seeds 0-9:")
     problem = Problem.make(15)
     for depth in range(1, 11):
-        config = MCTSConfig(depth=depth, leaf="zero", backup="mean", final="value", exploration=1.0)
+        config = MCTSConfig(depth=depth, leaf="zero", backup="mean", final="value", exploration=1.0,
+                            plan_completion="none")
         d = np.array([mcts_plan(problem, config, s).distance_x for s in range(10)])
-        print(f"  depth {depth:2d}  {d.mean():.4f} ± {d.std(ddof=1):.4f}")
-    print("\nbeam width 3000 (finds the best known gaits):")
+        print(f"  depth {depth:2d}  {d.mean():.4f} ± {sample_sd(d):.4f}")
+    print("\nbeam width 3000:")
     for steps in (20, 100):
         plan = beam_search(Problem.make(steps), 3000, 0)
         print(f"  {steps} steps: {plan.distance_x:.4f} in {plan.search_seconds:.2f} s")

@@ -119,8 +119,8 @@ class Start:
 
 def _evolve(problem: Problem, config: CMAESConfig, seed, progress, rng, start: Start | None = None):
     """Run pycma for the steps left after ``start`` (default: the whole horizon from the start; the first
-    plan has ``config.evaluations`` and pycma's seed :func:`cma_seed`, a re-plan fewer); returns (best preference matrix, best
-    distance, best-so-far per generation, evaluations, interrupted)."""
+    plan has ``config.evaluations`` and pycma's seed :func:`cma_seed`, a re-plan fewer); returns (best
+    preference matrix, best distance, best-so-far per generation, evaluations, interrupted)."""
     start = start or Start(problem.initial_state(), NO_LEG, 0, problem.kernel_params())
     if start.done == 0:
         budget, seed_option = config.evaluations, cma_seed(seed)

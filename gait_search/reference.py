@@ -1,13 +1,16 @@
 """Best distances known for the default problem: the yardstick for "fraction of the best".
 
 The default problem is Larson's 14-cirrus layout, the study's parameters (p_switch = 1, release
-rule ``commanded``) and the study's gait rules (at least 3 attached, no immediate repeat). The
-values come from wide beam searches (``walker beam --width W``; widths 3000 and 10000 found the same
-gait at every horizon) and agree with the best gaits known before this project (1.6552, 2.6454 and
-20.097 for 15, 20 and 100 steps); each is the best distance x(T) - x(0) found for T commands.
-One entry is better than any beam found: at 20 steps, MCTS with plan completion (the default
-``walker mcts``, seed 8, ``--candidates 3``) found the legal gait of :data:`BEST_GAITS` [20], which
-walks 2.64789 against the beams' 2.64536. A test replays every gait listed there.
+rule ``commanded``) and the study's gait rules (at least 3 attached, no immediate repeat). Each
+entry is the best distance x(T) - x(0) found for T commands, by the better of two searches,
+``python benchmarks/bench_reference.py`` reruns both:
+
+* wide beam search (``walker beam --width 3000``; width 10000 found the same gaits), which gave the
+  best gaits known before this project (1.6552, 2.6454 and 20.097 for 15, 20 and 100 steps);
+* the default ``walker mcts`` (plan completion), seeds 0-4, which beats the beams at most horizons
+  (by 0.002-0.1%); its gaits are listed in :data:`BEST_GAITS`, and a test replays every one of them
+  and checks that it is legal and walks exactly its entry. The 20-step gait came from seed 8 with
+  ``--candidates 3``.
 """
 
 from __future__ import annotations
@@ -18,28 +21,56 @@ from walker.geometry import default_geometry
 from walker.params import WalkerParams
 
 SOURCE = "wide beam search (widths 3000 and 10000 agree)"
-SOURCES = {20: "MCTS with plan completion (seed 8, 3 candidates); wide beams reach 2.64536"}
+MCTS_SOURCE = "MCTS with plan completion (reference.BEST_GAITS), better than wide beams"
 
 # steps -> a gait that reaches the entry, where it did not come from the beams
 BEST_GAITS: dict[int, tuple[int, ...]] = {
+    15: (10, 9, 11, 12, 6, 13, 7, 8, 3, 14, 4, 14, 5, 13, 12),
     20: (10, 9, 11, 12, 6, 13, 7, 8, 3, 5, 14, 5, 4, 14, 1, 4, 2, 1, 6, 11),
+    30: (10, 9, 11, 12, 13, 6, 7, 14, 8, 3, 1, 14, 4, 1, 5, 4, 2, 5, 14, 2, 1, 14, 4, 1, 5, 4, 2, 5, 6,
+         10),
+    40: (10, 9, 11, 12, 13, 6, 7, 14, 8, 3, 1, 14, 4, 1, 5, 4, 2, 5, 14, 2, 1, 14, 4, 1, 5, 4, 2, 5, 14,
+         2, 1, 14, 4, 1, 5, 4, 2, 5, 6, 10),
+    50: (10, 9, 11, 12, 6, 13, 7, 14, 8, 3, 1, 14, 4, 1, 5, 4, 2, 5, 14, 2, 1, 14, 4, 1, 5, 4, 2, 5, 14,
+         2, 1, 14, 4, 1, 5, 4, 2, 5, 14, 2, 1, 14, 4, 1, 5, 4, 2, 5, 8, 2),
+    60: (10, 9, 11, 12, 6, 13, 7, 14, 8, 3, 1, 14, 4, 1, 5, 4, 2, 5, 14, 2, 1, 14, 4, 1, 5, 4, 2, 5, 14,
+         2, 1, 14, 4, 1, 5, 4, 2, 5, 14, 2, 1, 14, 4, 1, 5, 4, 2, 5, 14, 2, 1, 14, 4, 1, 5, 4, 2, 5, 8, 2),
+    80: (10, 9, 11, 12, 6, 13, 7, 8, 1, 3, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 2, 5),
+    100: (10, 9, 11, 12, 6, 13, 7, 8, 1, 3, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 2, 5),
+    150: (10, 9, 11, 12, 6, 13, 7, 8, 1, 3, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 2, 5),
+    200: (10, 9, 11, 12, 6, 13, 7, 1, 8, 3, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 1, 2,
+         4, 1, 5, 4, 14, 5, 2, 14, 1, 2, 4, 1, 5, 4, 14, 5, 2, 14, 5, 3),
 }
 
 # steps -> best distance
 BEST_KNOWN: dict[int, float] = {
     5: 0.14339708171658572,
     10: 0.6138668139302581,
-    15: 1.655180814595667,
+    15: 1.6561702711401267,
     20: 2.647886924963018,
     25: 3.8161322100186226,
-    30: 4.8195193684951505,
-    40: 7.0003145012708785,
-    50: 9.182170866374946,
-    60: 11.364581066959914,
-    80: 15.730589263992442,
-    100: 20.09688847354164,
-    150: 31.013242610339745,
-    200: 41.92919255653476,
+    30: 4.820616914854639,
+    40: 7.002871851062025,
+    50: 9.186305252548664,
+    60: 11.369753743717212,
+    80: 15.730621895089627,
+    100: 20.097306364107766,
+    150: 31.01501642611757,
+    200: 41.930352985333855,
 }
 
 
@@ -53,7 +84,7 @@ def best_known(problem: Problem) -> tuple[float, str] | None:
     if not _is_default(problem):
         return None
     value = BEST_KNOWN.get(problem.steps)
-    return None if value is None else (value, SOURCES.get(problem.steps, SOURCE))
+    return None if value is None else (value, MCTS_SOURCE if problem.steps in BEST_GAITS else SOURCE)
 
 
 def best_reference(problem: Problem, beam_best: float | None = None) -> tuple[float, str] | None:

@@ -54,3 +54,11 @@ def assert_one_line_error(rc: int, out: str, err: str) -> str:
     line = err.rstrip("\n")
     assert line.startswith("walker: error: ") and len(line) > len("walker: error: "), line
     return line
+
+
+def run_python(code: str, timeout: float = 300, **kwargs):
+    """Run ``code`` in a fresh interpreter (no import of this test session leaks in): the CompletedProcess."""
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, **kwargs)

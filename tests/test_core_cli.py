@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
-from conftest import assert_one_line_error
+from conftest import assert_one_line_error, run_python
 
 TRIANGLE = "{ a [0, 0] }\n{ b [1, 0] }\n{ c [0, 1] }\n"
 
@@ -31,17 +29,15 @@ def test_no_arguments_shows_help(cli):
 def test_import_cli_is_light():
     code = ("import gait_search.cli, sys; "
             "print(sorted(m for m in ('numba','torch','gymnasium','matplotlib') if m in sys.modules))")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    res = run_python(code)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[]"
 
 
 def test_console_script_help():
-    res = subprocess.run([sys.executable, "-c", "import sys; from gait_search.cli import main; sys.exit(main(['--help']))"],
-                         capture_output=True, text=True, timeout=120)
+    res = run_python("import sys; from gait_search.cli import main; sys.exit(main(['--help']))")
     assert res.returncode == 0 and "simulate" in res.stdout
-    res = subprocess.run([sys.executable, "-c", "import sys; from gait_search.cli import main; sys.exit(main(['simulate', '--legs', '99']))"],
-                         capture_output=True, text=True, timeout=120)
+    res = run_python("import sys; from gait_search.cli import main; sys.exit(main(['simulate', '--legs', '99']))")
     assert res.returncode == 2 and res.stdout == "" and res.stderr.count("\n") == 1 and "leg 99" in res.stderr
 
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 import doctest
 import math
 import re
-import subprocess
-import sys
 import warnings
 
 import gymnasium
@@ -19,6 +17,7 @@ from gymnasium.vector import AutoresetMode
 
 import walker
 import walker.env  # registers walker/Euplotes-v0
+from conftest import run_python
 from walker import layout, physics
 from walker.env import ENV_ID, EuplotesEnv, EuplotesVectorEnv
 from walker.errors import WalkerInputError
@@ -38,8 +37,8 @@ def _random_legal(rng, mask):
 
 
 def _run(code: str) -> str:
-    """Run ``code`` in a fresh interpreter (no imports of this test session leak in); return stdout."""
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    """Run ``code`` in a fresh interpreter; return its stdout (it must succeed)."""
+    done = run_python(code)
     assert done.returncode == 0, done.stderr
     return done.stdout
 

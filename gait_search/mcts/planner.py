@@ -15,7 +15,7 @@ from gait_search.domain import NO_LEG, Problem, domain_execute
 from gait_search.mcts.chance import ChanceTree
 from gait_search.mcts.incumbent import fortify, replan_incumbent
 from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_CODES
-from gait_search.mcts.search import choose, simulate
+from gait_search.mcts.search import choose, simulate_valued
 from gait_search.mcts.tree import Tree, grown, new_tree, reroot
 from gait_search.plan import Plan, execute
 from gait_search.rng import make_rng
@@ -56,8 +56,8 @@ def _load_kernels(tree: Tree, prm, rules, rng, value_args) -> None:
     """Call every kernel once on a throw-away copy so that loading compiled code (numba's disk
     cache, or a first compilation) is not counted as search time."""
     scratch = Tree(*(a.copy() for a in tree))
-    simulate(*scratch, 1, 0, 0, prm, 1, 1, 1.0, 1.0, 0, 0, 0, rules.min_attached, rules.no_repeat, rng.copy(),
-             *value_args)
+    simulate_valued(*scratch, 1, 0, 0, prm, 1, 1, 1.0, 1.0, 0, 0, 0, rules.min_attached, rules.no_repeat, rng.copy(),
+                    *value_args)
     choose(scratch.visits, scratch.reward, scratch.value_sum, scratch.best_return, scratch.children, 0, 0, 1.0,
            rng.copy())
     reroot(*scratch, 0, *(a.copy() for a in scratch))
@@ -182,7 +182,7 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
                 if chance:
                     search.simulate(want, tree_prm, p_switch, problem.steps, config, leaf_mode, rules, rng)
                 else:
-                    search.n_nodes = int(simulate(*search.tree, search.n_nodes, 0, want, tree_prm, problem.steps,
+                    search.n_nodes = int(simulate_valued(*search.tree, search.n_nodes, 0, want, tree_prm, problem.steps,
                                                   config.depth, config.exploration, config.gamma, backup_mode,
                                                   leaf_mode, config.rollout_depth, rules.min_attached,
                                                   rules.no_repeat, rng, *value_args))

@@ -168,10 +168,24 @@ def backup(parent, visits, reward, value_sum, best_return, node, root, value, ga
 @njit(cache=True)
 def simulate(parent, action, step, visits, n_legal, n_open, reward, value_sum, best_return, states, children,
              n_nodes, root, n_sims, prm, horizon, depth, exploration, gamma, backup_mode, leaf_mode, rollout_depth,
-             min_attached, no_repeat, rng, net, inv_len, rim):
+             min_attached, no_repeat, rng):
     """Run up to ``n_sims`` simulations from ``root``; returns the new node count.
 
-    Stops early when the tree is full (a simulation adds at most one node). ``net`` (the weights of
+    Stops early when the tree is full (a simulation adds at most one node). Every leaf mode but
+    ``LEAF_LEARNED``, which needs the weights: :func:`simulate_valued`.
+    """
+    one, nothing, nothing2 = np.ones(1), np.zeros(1), np.zeros((1, 1))  # placeholder weights, never read
+    return simulate_valued(parent, action, step, visits, n_legal, n_open, reward, value_sum, best_return, states,
+                           children, n_nodes, root, n_sims, prm, horizon, depth, exploration, gamma, backup_mode,
+                           leaf_mode, rollout_depth, min_attached, no_repeat, rng,
+                           (one, one, nothing2, nothing, nothing2, nothing, nothing, nothing), 1.0, 1.0)
+
+
+@njit(cache=True)
+def simulate_valued(parent, action, step, visits, n_legal, n_open, reward, value_sum, best_return, states, children,
+                    n_nodes, root, n_sims, prm, horizon, depth, exploration, gamma, backup_mode, leaf_mode,
+                    rollout_depth, min_attached, no_repeat, rng, net, inv_len, rim):
+    """:func:`simulate` with the learned value: ``net`` (the weights of
     :class:`gait_search.value.net.ValueNet` as a tuple), ``inv_len`` and ``rim`` (the observation's
     scales) serve ``LEAF_LEARNED``; the other leaf modes ignore them.
     """
