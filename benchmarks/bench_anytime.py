@@ -2,6 +2,7 @@
 
     python benchmarks/bench_anytime.py sims [--record runs.jsonl] [--plot docs/anytime.png] [--sims 100,1000,10000]
     python benchmarks/bench_anytime.py unreliable [--seeds 10] [--beam-seeds 10] [--p-switch 0.8] [--steps 100]
+    python benchmarks/bench_anytime.py budget [--budgets 0.002,0.02,0.2] [--steps 20] [--seeds 5]
 
 ``sims``: mean distance of the old default MCTS (``plan_completion=none``) and the new one
 (``greedy``: the fortified rollout) against simulations per step, 20 steps (seeds 0-4) and 100
@@ -9,6 +10,11 @@ steps (seeds 0-2), with the best known gait. Each run is appended to ``--record`
 as soon as it ends and runs already recorded are not repeated, so a long sweep can be stopped and
 resumed (10,000 simulations at 100 steps take ~1-1.5 s per seed here); the table and the plot are
 drawn from the records.
+
+``budget``: the same comparison with ``--time-budget`` seconds of search per step instead of a
+simulation count, run as ``walker sweep --vary time_budget=...`` runs it (``gait_search.sweep.run_sweep``,
+one process), old against new default; the mean distance and the mean simulations per step at each budget.
+A time budget makes the search depend on the clock, so these figures move a little from run to run.
 
 ``unreliable``: each planner's distance per seed at ``p_switch < 1`` (all closed loop), the mean and
 the mean search time. Every distance is checked against ``walker.model.simulate(legs, seed=seed)``
@@ -140,6 +146,22 @@ def unreliable(args) -> None:
               f"{np.mean([p.search_seconds for p in plans]):.2f} s |", flush=True)
 
 
+def budget(args) -> None:
+    import tempfile
+
+    from gait_search.sweep import run_sweep
+
+    budgets = [float(b) for b in args.budgets.split(",")]
+    print(f"| {args.steps} steps, seeds 0-{args.seeds - 1} | " + " | ".join(f"{b:g} s per step" for b in budgets) + " |")
+    print("|---|" + "---:|" * len(budgets))
+    for completion in ("none", "greedy"):
+        with tempfile.TemporaryDirectory() as tmp:
+            result = run_sweep("mcts", "time_budget", budgets, range(args.seeds), args.steps,
+                               {"plan_completion": completion}, out_dir=tmp, workers=1)
+        means = {s["value"]: s["distance_mean"] for s in result.summary()}
+        print(f"| {COMPLETIONS[completion]} | " + " | ".join(f"{means[b]:.4f}" for b in budgets) + " |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest="part", required=True)
@@ -154,8 +176,12 @@ def main() -> None:
     u.add_argument("--beam-width", type=int, default=1000)
     u.add_argument("--p-switch", type=float, default=0.8)
     u.add_argument("--steps", type=int, default=100)
+    b = sub.add_parser("budget")
+    b.add_argument("--budgets", default="0.002,0.02,0.2")
+    b.add_argument("--steps", type=int, default=20)
+    b.add_argument("--seeds", type=int, default=5)
     args = ap.parse_args()
-    sims(args) if args.part == "sims" else unreliable(args)
+    {"sims": sims, "unreliable": unreliable, "budget": budget}[args.part](args)
 
 
 if __name__ == "__main__":

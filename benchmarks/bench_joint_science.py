@@ -2,7 +2,8 @@
 
     python benchmarks/bench_joint_science.py [--seeds 3]
 
-Prints (1) distance against the cap ``--max-legs K`` (K = 1, 2, 3, 4, 6, 14) at 20 and 100 steps, default
+Prints (0) one-leg against joint planners on the other layouts of the golden data (ring9, diagonal14); (1) distance
+against the cap ``--max-legs K`` (K = 1, 2, 3, 4, 6, 14) at 20 and 100 steps, default
 MCTS (one-leg MCTS for K = 1, joint MCTS with progressive widening otherwise), mean ± sample sd over the seeds;
 (2) the anatomy of the best gaits (period, legs per command, release groups, steady speed) from
 ``gait_search.analysis``; and draws docs/joint_gait_diagrams.png (the one-leg optimum above the joint one, last
@@ -107,10 +108,33 @@ def sweep_figure(table: dict) -> Path:
     return save_figure(fig, DOCS / "max_legs_sweep.png")
 
 
+def other_layouts(steps: int = 20) -> None:
+    """One leg against joint commands on the golden data's other layouts (seed 0)."""
+    import json
+
+    from walker.geometry import parse_geometry
+
+    cases = json.loads((Path(__file__).resolve().parent.parent / "tests" / "data" / "larson_v5a_cases.json").read_text())
+    texts = {c["geometry"]: c["geometry_text"] for c in cases}
+    print(f"| layout ({steps} steps, seed 0) | one-leg MCTS | joint MCTS, --max-legs N | joint beam, width 10 |")
+    print("|---|---:|---:|---:|")
+    for name in ("ring9", "diagonal14"):
+        geometry = parse_geometry(texts[name], name, name)
+        one = Problem.make(steps, geometry=geometry)
+        joint = Problem.make(steps, geometry=geometry, rules=GaitRules(max_legs=geometry.n_cirri))
+        print(f"| {name} ({geometry.n_cirri} cirri) | {planners.get('mcts').plan(one, None, 0).distance_x:.4f} | "
+              f"{planners.get('mcts').plan(joint, None, 0).distance_x:.4f} | "
+              f"{planners.get('beam').plan(joint, None, 0).distance_x:.4f} |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--layouts-only", action="store_true", help="only the other layouts' table")
     args = ap.parse_args()
+    other_layouts()
+    if args.layouts_only:
+        return
     table = {}
     print("| steps | " + " | ".join(f"K = {c}" for c in CAPS) + " |")
     print("|---:|" + "---:|" * len(CAPS))

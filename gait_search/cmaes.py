@@ -15,11 +15,20 @@ nonzero, is ``seed + 1``; it seeds numpy's global generator, which is restored a
 (never met with real preferences). The best gait of all evaluations is kept, so more evaluations
 never end worse. With ``p_switch = 1`` the walker is deterministic: the plan is executed as found.
 
+With joint commands (``rules.max_legs > 1``, :mod:`walker.commands`) a step's preference row is
+decoded into the legal command with the largest *sum* of its legs' preferences
+(:func:`gait_search.joint.best_subset`, exact): a leg joins the command when its preference helps,
+and the command is empty when none does. That is the legal argmax generalised (with one leg
+allowed it is the legal argmax again, but ``max_legs = 1`` keeps the path above, byte for byte),
+still invariant to the preferences' scale, and it never meets a dead end (the empty command is
+always legal). The plan is a list of command bitmasks (:func:`gait_search.plan.execute_commands`).
+
 When commands may fail (``p_switch < 1``) it runs closed loop, like the beam
 (:func:`gait_search.beam._closed_loop`): the evolution assumes every command succeeds, the plan is
 executed with the world's toggle draws (:func:`walker.model.toggle_draws`, so ``walker simulate
---p-switch P --seed S`` replays it), and whenever the real state differs from the planned one the
-evolution runs again for the remaining ``R`` steps from the real state: with
+--p-switch P --seed S`` replays it; joint commands: :func:`walker.commands.command_draws`, so
+``walker.commands.simulate_commands(commands, seed=S)`` does), and whenever the real state differs
+from the planned one the evolution runs again for the remaining ``R`` steps from the real state: with
 ``evaluations * R / steps`` evaluations (the same number per dimension as the first plan), started
 from the old plan's remaining preference rows, which also remain a candidate (a re-plan is never
 worse than going on with the old plan). pycma's seed of the re-plan after ``t`` commands comes from
@@ -37,12 +46,14 @@ import cma  # imported with the module (~1 s, it loads scipy), not inside the ti
 import numpy as np
 from numba import njit
 
+from walker.commands import NO_COMMAND, command_draws
 from walker.model import toggle_draws
-from walker.params import PRM_P_SWITCH
-from gait_search.beam import _closed_loop
+from walker.physics import gait_state_of, step_command_inplace
+from gait_search.beam import _closed_loop, _model_and_world
 from gait_search.configs import CMAESConfig
 from gait_search.domain import NO_LEG, Problem, domain_execute, domain_legal, domain_n_actions, domain_step
-from gait_search.plan import Plan, execute
+from gait_search.joint import NO_LEGAL_COMMAND, best_subset
+from gait_search.plan import Plan, execute, execute_commands
 from gait_search.rng import make_rng, offer_max
 
 SIGMA0 = 1.0  # pycma's initial step size; irrelevant to the scale-free decoding (see the module doc)
@@ -83,6 +94,35 @@ def decode_batch(prefs, s0, previous_leg, prm, min_attached, no_repeat, rng, wor
     return gains
 
 
+@njit(cache=True)
+def decode_joint_batch(prefs, s0, previous_command, prm, min_attached, no_repeat, max_legs, commands, gains):
+    """Decode each (T, N) preference matrix of ``prefs`` (P, T, N) into joint ``commands`` (P, T)
+    (bitmasks) and its distance into ``gains`` (P,): at each step the legal command with the largest
+    summed preference (:func:`gait_search.joint.best_subset`) from state ``s0``, reached by
+    ``previous_command`` (0 at the start). The search model is deterministic (every toggle succeeds).
+    A dead end (none legal: only if ``s0`` breaks the attachment minimum) is ``NO_LEGAL_COMMAND``
+    from there on and loses :data:`DEAD_END_PENALTY` per missing step.
+    """
+    pop, steps, n = prefs.shape
+    s = np.empty_like(s0)
+    certain = np.zeros(n)
+    for p in range(pop):
+        s[:] = s0
+        prev = previous_command
+        gain = 0.0
+        for t in range(steps):
+            command = best_subset(gait_state_of(s), prefs[p, t], prev, min_attached, no_repeat, max_legs)
+            if command == NO_LEGAL_COMMAND:
+                commands[p, t:] = NO_LEGAL_COMMAND
+                gain -= DEAD_END_PENALTY * (steps - t)
+                break
+            commands[p, t] = command
+            gain += step_command_inplace(s, command, certain, prm)
+            prev = command
+        gains[p] = gain
+    return gains
+
+
 def cma_seed(seed: int | None):
     """pycma's ``seed`` option for our ``seed``: nonzero (pycma reads 0 as "from the clock")."""
     return "time" if seed is None else int(seed) % _CMA_SEED_RANGE + 1
@@ -106,40 +146,53 @@ def _strategy(x0: np.ndarray, config: CMAESConfig, cma_seed_option, evaluations:
 
 @dataclass(frozen=True)
 class Start:
-    """Where an evolution starts: the state after ``done`` commands (the last one the 0-based
-    ``previous_leg``), the kernel parameters it plans with, and the old plan's remaining preference
-    rows (``warm``: the initial mean and the first candidate) or ``None`` (the zero matrix)."""
+    """Where an evolution starts: the state after ``done`` commands, the last of them ``previous``
+    (the 0-based leg, ``NO_LEG`` at the start; joint commands: the bitmask, ``NO_COMMAND`` = 0 at
+    the start), the kernel parameters it plans with, and the old plan's remaining preference rows
+    (``warm``: the initial mean and the first candidate) or ``None`` (the zero matrix)."""
 
     state: np.ndarray
-    previous_leg: int
+    previous: int
     done: int
     prm: np.ndarray
     warm: np.ndarray | None = None
+
+
+def _first_start(problem: Problem) -> Start:
+    """The episode's start: the initial state, nothing commanded yet, the problem's own parameters."""
+    return Start(problem.initial_state(), NO_COMMAND if problem.rules.joint else NO_LEG, 0, problem.kernel_params())
+
+
+def _decoder(problem: Problem, start: Start, rng):
+    """``decode(prefs, chosen, gains)`` from ``start``: :func:`decode_batch` (0-based legs into
+    ``chosen``) or, with joint commands, :func:`decode_joint_batch` (bitmasks)."""
+    rules, s0, prm = problem.rules, start.state, start.prm
+    if rules.joint:
+        return lambda prefs, chosen, gains: decode_joint_batch(prefs, s0, start.previous, prm, rules.min_attached,
+                                                               rules.no_repeat, rules.max_legs, chosen, gains)
+    return lambda prefs, chosen, gains: decode_batch(prefs, s0, start.previous, prm, rules.min_attached,
+                                                     rules.no_repeat, rng, False, np.zeros(prefs.shape[1]), chosen,
+                                                     gains)
 
 
 def _evolve(problem: Problem, config: CMAESConfig, seed, progress, rng, start: Start | None = None):
     """Run pycma for the steps left after ``start`` (default: the whole horizon from the start; the first
     plan has ``config.evaluations`` and pycma's seed :func:`cma_seed`, a re-plan fewer); returns (best
     preference matrix, best distance, best-so-far per generation, evaluations, interrupted)."""
-    start = start or Start(problem.initial_state(), NO_LEG, 0, problem.kernel_params())
+    start = start or _first_start(problem)
     if start.done == 0:
         budget, seed_option = config.evaluations, cma_seed(seed)
     else:
         budget = max(config.population, config.evaluations * (problem.steps - start.done) // problem.steps)
         seed_option = _replan_cma_seed(seed, start.done)
-    steps, n, rules = problem.steps - start.done, problem.n_cirri, problem.rules
-    s0, prm, no_draws = start.state, start.prm, np.zeros(steps)
-
-    def decode(prefs, legs, gains):
-        return decode_batch(prefs, s0, start.previous_leg, prm, rules.min_attached, rules.no_repeat, rng, False,
-                            no_draws, legs, gains)
-
-    legs = np.empty((config.population, steps), np.int64)
+    steps, n = problem.steps - start.done, problem.n_cirri
+    decode = _decoder(problem, start, rng)
+    chosen = np.empty((config.population, steps), np.int64)
     gains = np.empty(config.population)
     best_prefs, best_gain, history, evaluations, interrupted = None, -np.inf, [], 0, False
     if start.warm is not None:  # the old plan goes on competing: a re-plan never ends worse than it
         best_prefs = start.warm.copy()
-        best_gain = float(decode(best_prefs[None], legs[:1], gains[:1])[0])
+        best_gain = float(decode(best_prefs[None], chosen[:1], gains[:1])[0])
     saved = np.random.get_state()  # pycma seeds and draws from numpy's global generator
     try:
         x0 = np.zeros(steps * n) if start.warm is None else start.warm.ravel()
@@ -147,7 +200,7 @@ def _evolve(problem: Problem, config: CMAESConfig, seed, progress, rng, start: S
         while evaluations + config.population <= budget and not es.stop():  # whole generations
             candidates = es.ask()
             prefs = np.asarray(candidates).reshape(len(candidates), steps, n)
-            decode(prefs, legs, gains)
+            decode(prefs, chosen, gains)
             es.tell(candidates, (-gains).tolist())  # pycma minimises
             evaluations += len(candidates)
             i = int(np.argmax(gains))
@@ -163,27 +216,44 @@ def _evolve(problem: Problem, config: CMAESConfig, seed, progress, rng, start: S
     return best_prefs, best_gain, history, evaluations, interrupted
 
 
-def _decoded_legs(problem: Problem, prefs: np.ndarray, start: Start, rng) -> np.ndarray:
-    """The 1-based legs that ``prefs`` decode to from ``start`` under its parameters (to a dead end)."""
-    legs = np.empty((1, prefs.shape[0]), np.int64)
-    rules = problem.rules
-    decode_batch(prefs[None], start.state, start.previous_leg, start.prm, rules.min_attached, rules.no_repeat, rng,
-                 False, np.zeros(prefs.shape[0]), legs, np.empty(1))
-    return legs[0][legs[0] != NO_LEG] + 1
+def _decoded(problem: Problem, prefs: np.ndarray, start: Start, rng) -> np.ndarray:
+    """What ``prefs`` decode to from ``start`` under its parameters (to a dead end): 1-based legs,
+    or joint command bitmasks."""
+    chosen = np.empty((1, prefs.shape[0]), np.int64)
+    _decoder(problem, start, rng)(prefs[None], chosen, np.empty(1))
+    if problem.rules.joint:
+        return chosen[0][chosen[0] != NO_LEGAL_COMMAND]
+    return chosen[0][chosen[0] != NO_LEG] + 1
+
+
+def _executors(problem: Problem, seed, model, world):
+    """(execute_planned, execute_real) of :func:`gait_search.beam._closed_loop`: 1-based legs with
+    the world's :func:`walker.model.toggle_draws`, or joint bitmasks with
+    :func:`walker.commands.command_draws` (a stream from ``seed``, drawn step by step)."""
+    if not problem.rules.joint:
+        draws = toggle_draws(problem.params, problem.steps, seed)
+        return (lambda state, leg: domain_execute(state, leg - 1, 0.0, model),
+                lambda state, leg, t: domain_execute(state, leg - 1, draws[t], world))
+    world_rng, certain = np.random.default_rng(seed), np.zeros(problem.n_cirri)
+
+    def execute_real(state, command, t):
+        us = np.asarray(command_draws(problem.params.p_switch, [command], world_rng)[0], np.float64)
+        step_command_inplace(state, command, us, world)
+
+    return lambda state, command: step_command_inplace(state, command, certain, model), execute_real
 
 
 def _closed_loop_plan(problem: Problem, config: CMAESConfig, seed, rng, progress):
-    """:func:`gait_search.beam._closed_loop` with an evolution as the search; returns (1-based legs,
-    interrupted, extras of the first evolution, evaluations in all, re-plans)."""
-    world = problem.kernel_params()
-    model = world.copy()
-    model[PRM_P_SWITCH] = 1.0  # plan for the likely outcome: every command succeeds
-    draws = toggle_draws(problem.params, problem.steps, seed)
+    """:func:`gait_search.beam._closed_loop` with an evolution as the search; returns (1-based legs
+    or joint bitmasks, interrupted, extras of the first evolution, evaluations in all, re-plans)."""
+    model, world = _model_and_world(problem)  # plan for the likely outcome: every command succeeds
+    execute_planned, execute_real = _executors(problem, seed, model, world)
     first, spent, current = {}, [0], {"prefs": None, "done": 0}  # the first evolution; evaluations; the plan
 
     def search(state, prev, done):
         warm = None if current["prefs"] is None else current["prefs"][done - current["done"]:]
-        start = Start(state.copy(), prev - 1, done, model, warm if warm is not None and len(warm) else None)
+        previous = prev if problem.rules.joint else prev - 1  # a 1-based leg less one; 0 (none yet): NO_LEG
+        start = Start(state.copy(), previous, done, model, warm if warm is not None and len(warm) else None)
         prefs, best_gain, history, evaluations, stopped = _evolve(problem, config, seed, None, rng, start)
         spent[0] += evaluations
         if not first:
@@ -191,16 +261,15 @@ def _closed_loop_plan(problem: Problem, config: CMAESConfig, seed, rng, progress
         if prefs is None:
             return np.empty(0, np.int64), True
         current.update(prefs=prefs, done=done)
-        return _decoded_legs(problem, prefs, start, rng), stopped
+        return _decoded(problem, prefs, start, rng), stopped
 
-    legs, interrupted, replans = _closed_loop(
-        problem, search, lambda state, leg: domain_execute(state, leg - 1, 0.0, model),
-        lambda state, leg, t: domain_execute(state, leg - 1, draws[t], world), progress)
-    return legs, interrupted, first, spent[0], replans
+    taken, interrupted, replans = _closed_loop(problem, search, execute_planned, execute_real, progress)
+    return taken, interrupted, first, spent[0], replans
 
 
 def cmaes_plan(problem: Problem, config: CMAESConfig | None = None, seed: int | None = 0, progress=None) -> Plan:
-    """The best gait CMA-ES finds in ``config.evaluations`` evaluations; closed loop when ``p_switch < 1``."""
+    """The best gait CMA-ES finds in ``config.evaluations`` evaluations; closed loop when ``p_switch < 1``;
+    joint commands (an :func:`gait_search.plan.execute_commands` plan) when ``rules.max_legs > 1``."""
     config = config or CMAESConfig()
     t0 = time.perf_counter()
     rng = make_rng(seed)
@@ -208,8 +277,7 @@ def cmaes_plan(problem: Problem, config: CMAESConfig | None = None, seed: int | 
         prefs, best_gain, history, evaluations, interrupted = _evolve(problem, config, seed, progress, rng)
         if prefs is None:  # stopped before the first generation was scored
             raise KeyboardInterrupt
-        executed = _decoded_legs(problem, prefs, Start(problem.initial_state(), NO_LEG, 0, problem.kernel_params()),
-                                 rng)
+        executed = _decoded(problem, prefs, _first_start(problem), rng)
         extras = {"generations": len(history), "best_evaluated": best_gain, "best_by_generation": history}
     else:
         executed, interrupted, extras, evaluations, replans = _closed_loop_plan(problem, config, seed, rng, progress)
@@ -218,4 +286,5 @@ def cmaes_plan(problem: Problem, config: CMAESConfig | None = None, seed: int | 
             raise KeyboardInterrupt
     elapsed = time.perf_counter() - t0
     extras = {"evaluations": evaluations, **extras, "interrupted": interrupted}
-    return execute(problem, "cmaes", asdict(config), executed, seed, elapsed, extras)
+    wrap = execute_commands if problem.rules.joint else execute
+    return wrap(problem, "cmaes", asdict(config), executed, seed, elapsed, extras)

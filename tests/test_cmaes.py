@@ -175,7 +175,7 @@ def test_a_replan_is_never_worse_than_the_old_plan():
     start = Start(state, int(plan.legs[3]) - 1, 4, problem.kernel_params(), old)
     legs, gains = np.empty((1, 8), np.int64), np.empty(1)
     rules = problem.rules
-    decode_batch(old[None], state, start.previous_leg, start.prm, rules.min_attached, rules.no_repeat, make_rng(9),
+    decode_batch(old[None], state, start.previous, start.prm, rules.min_attached, rules.no_repeat, make_rng(9),
                  False, np.zeros(8), legs, gains)  # what going on with the old plan walks
     prefs, best, history, evaluations, _ = _evolve(problem, CMAESConfig(population=10, evaluations=100), 4, None,
                                                    make_rng(4), start)

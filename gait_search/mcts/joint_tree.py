@@ -11,9 +11,9 @@ probability stays in ``[P_FLOOR, 1 - P_FLOOR]``), where ``delta_i`` is the lag-a
 of toggling leg i alone (its step plus the ``LAG`` committed steps, against the empty command). The
 marginals are computed once per node (N + 1 short evaluations) and cached in ``deltas``.
 
-The rules are met by construction, not by repairing a sample: :func:`best_subset` finds the legal
-command with the largest summed per-leg key exactly (the rules depend only on how many legs are
-released and attached), in O(N log N). The proposal's mode (:func:`greedy_command`, every node's
+The rules are met by construction, not by repairing a sample: :func:`gait_search.joint.best_subset`
+finds the legal command with the largest summed per-leg key exactly (the rules depend only on how
+many legs are released and attached), in O(N log N). The proposal's mode (:func:`greedy_command`, every node's
 first child) is the best subset of the marginals: under a cap ``max_legs`` the K best legs by gain,
 the lag-aware joint greedy command. A sample (:func:`sample_command`) is the best subset of the
 logits plus logistic noise: uncapped (and with the attachment minimum not binding), exactly the
@@ -33,11 +33,11 @@ from numba import njit
 from walker.layout import LAG
 from walker.params import PRM_P_SWITCH
 from walker.physics import command_legal, committed_gain, n_cirri_of, popcount, step_command_inplace
-from gait_search.joint import allowed_legs, leg_mask
+from gait_search.joint import NO_LEGAL_COMMAND, best_subset, leg_mask
 from gait_search.rng import uniform
 
 NO_NODE = -1  # an empty link (no parent, child or sibling)
-NO_COMMAND = -1  # "no command chosen": 0 is a command (the empty one)
+NO_COMMAND = NO_LEGAL_COMMAND  # "no command chosen": 0 is a command (the empty one)
 # progressive widening (seed 001): a node may hold ceil(PW_K * max(visits, 1)^PW_ALPHA) children
 PW_K, PW_ALPHA = 1.0, 0.5
 P_FLOOR = 0.04  # every allowed leg keeps this much probability: the marginal misjudges attaching
@@ -140,62 +140,6 @@ def marginals_into(s, prm, t, horizon, previous_command, no_repeat, out, trial, 
             out[i] = -np.inf
         else:
             out[i] = lagged_score(s, leg_mask(n, i), prm, t, horizon, trial, zeros) - base
-
-
-@njit(cache=True)
-def best_subset(gait, keys, previous_command, min_attached, no_repeat, max_legs):
-    """The legal command with the largest sum of its legs' ``keys`` (``-inf``: a leg it may not
-    use), or ``NO_COMMAND``: exact for an additive score, in O(N log N) for any N.
-
-    The rules depend only on how many attached legs ``r`` it releases and moving legs ``a`` it
-    attaches (``r + a <= max_legs``, ``attached - r + a >= min_attached``, ``r + a >= 1`` when
-    ``max_legs = 1``), and for given ``(r, a)`` the best command takes the ``r`` best releases and
-    the ``a`` best attaches. So each ``r`` is tried with the best feasible ``a`` (the count of
-    positive attach keys, clipped to the feasible range: the prefix sums are concave).
-    """
-    n = keys.shape[0]
-    allowed = allowed_legs(n, previous_command, no_repeat)
-    release_key, attach_key = np.empty(n), np.empty(n)
-    release_bit, attach_bit = np.empty(n, np.int64), np.empty(n, np.int64)
-    n_release, n_attach = 0, 0
-    for i in range(n):
-        b = leg_mask(n, i)
-        if not allowed & b or keys[i] == -np.inf:
-            continue
-        if gait & b:  # a moving leg: the command attaches it
-            attach_key[n_attach], attach_bit[n_attach] = keys[i], b
-            n_attach += 1
-        else:
-            release_key[n_release], release_bit[n_release] = keys[i], b
-            n_release += 1
-    by_release = np.argsort(-release_key[:n_release], kind="mergesort")
-    by_attach = np.argsort(-attach_key[:n_attach], kind="mergesort")
-    attach_sum = np.zeros(n_attach + 1)
-    positive_attaches = 0
-    for j in range(n_attach):
-        attach_sum[j + 1] = attach_sum[j] + attach_key[by_attach[j]]
-        positive_attaches += attach_key[by_attach[j]] > 0
-    slack = n - popcount(gait) - min_attached  # releases the attached count can spare
-    need = 1 if max_legs <= 1 else 0  # the empty command is legal only with max_legs > 1
-    best, best_r, best_a = -np.inf, -1, -1
-    release_sum = 0.0
-    for r in range(min(n_release, max_legs) + 1):
-        if r > 0:
-            release_sum += release_key[by_release[r - 1]]
-        lo, hi = max(0, r - slack, need - r), min(n_attach, max_legs - r)
-        if lo > hi:
-            continue
-        a = min(max(positive_attaches, lo), hi)
-        if release_sum + attach_sum[a] > best:
-            best, best_r, best_a = release_sum + attach_sum[a], r, a
-    if best_r < 0:
-        return NO_COMMAND
-    command = np.int64(0)
-    for j in range(best_r):
-        command |= release_bit[by_release[j]]
-    for j in range(best_a):
-        command |= attach_bit[by_attach[j]]
-    return command
 
 
 @njit(cache=True)
