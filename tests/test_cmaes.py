@@ -1,4 +1,5 @@
-"""CMA-ES from pycma: legal plans, reproducible from the seed, a best-so-far that never worsens."""
+"""CMA-ES from pycma: legal plans, reproducible from the seed, a best-so-far that never worsens; one-leg
+and joint commands (``--max-legs``)."""
 
 from __future__ import annotations
 
@@ -6,15 +7,20 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
+from walker.commands import is_legal, simulate_commands
 from walker.gait import GaitRules
+from walker.layout import CX
 from walker.params import WalkerParams
 from walker.model import simulate
+from walker.physics import gait_state_of
 from gait_search import planners as registry
-from gait_search.cmaes import Start, _evolve, cma_seed, cmaes_plan, decode_batch
+from gait_search.cmaes import Start, _evolve, cma_seed, cmaes_plan, decode_batch, decode_joint_batch
 from gait_search.configs import CMAESConfig
 from gait_search.domain import NO_LEG, Problem, domain_execute
 from gait_search.rng import make_rng
+from tests.test_joint import assert_legal_and_replays
 
 SMALL = CMAESConfig(population=20, evaluations=600)
 
@@ -181,3 +187,110 @@ def test_a_replan_is_never_worse_than_the_old_plan():
                                                    make_rng(4), start)
     assert best >= gains[0] and all(h >= gains[0] for h in history)
     assert evaluations == 60  # 100 * 8 / 12 = 66, in whole generations of 10
+
+
+# --- one-leg results stay byte-identical (golden: the gaits before joint commands existed) ---
+
+def test_one_leg_gaits_are_unchanged_by_joint_commands():
+    plan = cmaes_plan(Problem.make(12), SMALL, seed=5)
+    assert plan.commands is None
+    assert plan.legs.tolist() == [2, 4, 3, 5, 13, 1, 14, 7, 12, 6, 3, 1] and plan.distance_x == 0.9806725292466467
+    noisy = cmaes_plan(Problem.make(16, params=UNRELIABLE), SMALL, seed=2)
+    assert noisy.legs.tolist() == [13, 1, 12, 5, 14, 6, 3, 7, 2, 4, 8, 12, 7, 10, 2, 9]
+    assert noisy.distance_x == 1.6244085549537317
+    assert (noisy.extras["replans"], noisy.extras["evaluations"]) == (2, 1080)
+
+
+# --- joint commands (--max-legs K > 1) ---
+
+def _brute_best_command(gait, prefs_row, previous, rules: GaitRules) -> float:
+    """The largest summed preference over every legal command (2^N of them), by enumeration."""
+    n = len(prefs_row)
+    best = -np.inf
+    for c in range(1 << n):
+        if is_legal(gait, c, previous, n, rules.min_attached, rules.no_repeat, rules.max_legs):
+            best = max(best, sum(prefs_row[i] for i in range(n) if c >> (n - 1 - i) & 1))
+    return best
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2**31), st.sampled_from([2, 3, 14]))
+def test_joint_decoding_takes_the_legal_command_of_largest_summed_preference(seed, max_legs):
+    rules = GaitRules(max_legs=max_legs)
+    problem = Problem.make(4, rules=rules)
+    prefs = np.random.default_rng(seed).normal(size=(1, 4, problem.n_cirri))
+    commands, gains = np.empty((1, 4), np.int64), np.empty(1)
+    decode_joint_batch(prefs, problem.initial_state(), 0, problem.kernel_params(), rules.min_attached,
+                       rules.no_repeat, rules.max_legs, commands, gains)
+    states = simulate_commands(commands[0], problem.geometry, problem.params)
+    n, previous = problem.n_cirri, 0
+    for t, command in enumerate(commands[0].tolist()):
+        gait = gait_state_of(states[t])
+        assert is_legal(gait, command, previous, n, rules.min_attached, rules.no_repeat, max_legs)
+        chosen = sum(prefs[0, t, i] for i in range(n) if command >> (n - 1 - i) & 1)
+        assert chosen == pytest.approx(_brute_best_command(gait, prefs[0, t], previous, rules), abs=1e-12)
+        previous = command
+    assert gains[0] == states[-1, CX] - states[0, CX]
+
+
+def test_joint_decoding_commands_nothing_when_every_preference_is_negative():
+    rules = GaitRules(max_legs=14)
+    problem = Problem.make(3, rules=rules)
+    commands, gains = np.empty((1, 3), np.int64), np.empty(1)
+    decode_joint_batch(-np.ones((1, 3, problem.n_cirri)), problem.initial_state(), 0, problem.kernel_params(),
+                       rules.min_attached, rules.no_repeat, rules.max_legs, commands, gains)
+    assert commands[0].tolist() == [0, 0, 0]  # the empty command: no leg helps
+
+
+@pytest.mark.parametrize("max_legs", [3, 14])
+def test_joint_plan_obeys_the_rules_and_replays(max_legs):
+    problem = Problem.make(20, rules=GaitRules(max_legs=max_legs))
+    plan = cmaes_plan(problem, SMALL, seed=3)
+    assert_legal_and_replays(plan)
+    assert max(int(c).bit_count() for c in plan.commands) <= max_legs
+    assert any(int(c).bit_count() > 1 for c in plan.commands)  # it does use joint commands
+    assert plan.distance_x == plan.extras["best_evaluated"]  # p_switch = 1: the decoder's distance is the world's
+    assert plan.distance_x > 2.6454  # beyond the one-leg optimum of 20 steps
+
+
+def test_joint_plan_is_reproducible_from_the_seed():
+    problem = Problem.make(12, rules=GaitRules(max_legs=3))
+    a, b, c = (cmaes_plan(problem, SMALL, seed=s) for s in (5, 5, 6))
+    assert a.commands.tolist() == b.commands.tolist() and a.distance_x == b.distance_x
+    assert a.extras["best_by_generation"] == b.extras["best_by_generation"]
+    assert a.extras["best_by_generation"] != c.extras["best_by_generation"]
+
+
+def test_joint_closed_loop_replays_with_simulate_commands():
+    problem = Problem.make(30, params=UNRELIABLE, rules=GaitRules(max_legs=3))
+    plan = cmaes_plan(problem, SMALL, seed=2)
+    again = cmaes_plan(problem, SMALL, seed=2)
+    assert plan.commands.tolist() == again.commands.tolist() and plan.distance_x == again.distance_x
+    assert_legal_and_replays(plan)  # legal in the states `simulate_commands(commands, seed=2)` walks through
+    assert plan.extras["replans"] >= 2  # some toggle failed (p = 0.8) and the rest was planned again
+
+
+def test_joint_closed_loop_beats_the_open_loop_plan_on_the_same_draws():
+    config = CMAESConfig(population=20, evaluations=1000)
+    for seed in (0, 1):
+        problem = Problem.make(30, params=UNRELIABLE, rules=GaitRules(max_legs=3))
+        closed = cmaes_plan(problem, config, seed=seed)
+        reliable = cmaes_plan(Problem.make(30, rules=GaitRules(max_legs=3)), config, seed=seed).commands
+        blind = simulate_commands(reliable, problem.geometry, problem.params, seed=seed)
+        assert closed.distance_x > blind[-1, CX] - blind[0, CX]
+
+
+def test_cli_writes_a_joint_result_folder(cli, tmp_path):
+    out = tmp_path / "joint"
+    rc, stdout, err = cli("cmaes", "--steps", "10", "--max-legs", "3", "--population", "10", "--evaluations", "200",
+                          "--no-animation", "--out", out)
+    assert rc == 0, err
+    record = json.loads((out / "result.json").read_text())
+    assert record["planner"] == "cmaes" and record["rules"]["max_legs"] == 3
+    assert len(record["commands"]) == 10 and all(1 <= len(c) <= 3 or c == [] for c in record["commands"])
+    assert any(len(c) > 1 for c in record["commands"])
+    assert {"sequence.txt", "coordinates.csv", "analysis.json"} <= {p.name for p in out.iterdir()}
+    legs = ",".join("+".join(map(str, c)) if c else "0" for c in record["commands"])
+    rc, sim_out, err = cli("simulate", "--legs", legs, "--format", "json")
+    assert rc == 0, err
+    assert json.loads(sim_out)["distance_x"] == record["distance_x"]
