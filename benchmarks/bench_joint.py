@@ -15,7 +15,9 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from gait_search.baselines import random_plan
 from gait_search.beam import beam_search, greedy_plan
@@ -56,7 +58,13 @@ def main() -> None:
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", WHOLE], check=True, capture_output=True)
     print(f"\nwhole process, beam 10, max_legs 14, 20 steps (imports, kernel loading, search): "
-          f"{time.perf_counter() - t0:.2f} s\n", flush=True)
+          f"{time.perf_counter() - t0:.2f} s", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        done = subprocess.run([str(Path(sys.executable).parent / "walker"), "beam", "--max-legs", "14", "--steps",
+                               "20", "--out", str(Path(tmp) / "beam")], check=True, capture_output=True, text=True)
+        print(f"whole command `walker beam --max-legs 14 --steps 20` (fresh process, with the GIF): "
+              f"{time.perf_counter() - t0:.2f} s: {done.stdout.strip()}\n", flush=True)
     grid = grid_geometry(7, 9)
     for eta in (20.0, 90.0):
         params = WalkerParams(eta=eta)
