@@ -36,7 +36,7 @@ from gait_search.configs import BeamConfig, GreedyConfig
 from walker.commands import NO_COMMAND, command_draws
 from walker.model import toggle_draws
 from walker.physics import step_command_inplace
-from walker.params import PRM_P_SWITCH
+from gait_search.closed_loop import closed_loop, model_and_world
 from gait_search.domain import (LAG, NO_LEG, Problem, domain_committed, domain_execute, domain_legal,
                                 domain_n_actions, domain_progress, domain_step)
 from gait_search import joint
@@ -128,52 +128,12 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
     return _best_sequence(legs, parents, t0, done) + 1, interrupted
 
 
-def _closed_loop(problem: Problem, search, execute_planned, execute_real, progress=None):
-    """Plan, execute with the world's toggle draws, re-plan whenever the outcome differs from the plan.
-
-    The plan assumes every command succeeds (the most likely outcome); a failed toggle leaves the
-    walker elsewhere, and the rest of the horizon is searched again from where it really is.
-    ``search(state, previous command, commands done)`` returns (plan, interrupted);
-    ``execute_planned(state, command)`` steps the search model, ``execute_real(state, command, t)``
-    the world. Commands are 1-based legs or joint bitmasks; 0 is "none yet" in both.
-    Returns (commands, interrupted, number of re-plans).
-    """
-    state, prev, taken, replans = problem.initial_state(), 0, [], 0
-    plan, expected = np.empty(0, np.int64), state
-    try:
-        while len(taken) < problem.steps:
-            if len(plan) == 0 or not np.array_equal(state, expected):
-                plan, stopped = search(state, prev, len(taken))
-                replans += 1
-                if stopped or len(plan) == 0:
-                    break
-            command, plan = int(plan[0]), plan[1:]
-            expected = state.copy()
-            execute_planned(expected, command)
-            execute_real(state, command, len(taken))
-            taken.append(command)
-            prev = command
-            if progress is not None:
-                progress(len(taken), problem.steps)
-    except KeyboardInterrupt:
-        return np.array(taken, np.int64), True, replans
-    return np.array(taken, np.int64), False, replans
-
-
-def _model_and_world(problem: Problem):
-    """The kernel parameters of the world and of the search model (every toggle succeeds)."""
-    world = problem.kernel_params()
-    model = world.copy()
-    model[PRM_P_SWITCH] = 1.0
-    return model, world
-
-
 def _one_leg_closed_loop(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, seed, progress=None):
-    """:func:`_closed_loop` for 1-based legs; the real outcomes are ``walker.model.toggle_draws``,
+    """:func:`gait_search.closed_loop.closed_loop` for 1-based legs; the real outcomes are ``walker.model.toggle_draws``,
     so ``simulate(legs, seed=seed)`` replays the run."""
-    model, world = _model_and_world(problem)
+    model, world = model_and_world(problem)
     draws = toggle_draws(problem.params, problem.steps, seed)
-    return _closed_loop(  # a 1-based leg less one is the 0-based leg, and 0 (none yet) becomes NO_LEG
+    return closed_loop(  # a 1-based leg less one is the 0-based leg, and 0 (none yet) becomes NO_LEG
         problem, lambda state, prev, t: _search(problem, width, lookahead, random_ties, rng, None,
                                                 (state, prev - 1, t, model)),
         lambda state, leg: domain_execute(state, leg - 1, 0.0, model),
@@ -231,17 +191,17 @@ def _joint_search(problem: Problem, width: int, lookahead: int, random_ties: boo
 
 
 def _joint_closed_loop(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, seed, progress=None):
-    """:func:`_closed_loop` for joint commands: the world's draws are ``walker.commands.command_draws``
+    """:func:`gait_search.closed_loop.closed_loop` for joint commands: the world's draws are ``walker.commands.command_draws``
     (one uniform per commanded leg, at least one per step), so ``simulate_commands(commands,
     seed=seed)`` replays the run."""
-    model, world = _model_and_world(problem)
+    model, world = model_and_world(problem)
     world_rng, certain = np.random.default_rng(seed), np.zeros(problem.n_cirri)
 
     def execute_real(state, command, t):
         us = np.asarray(command_draws(problem.params.p_switch, [command], world_rng)[0], np.float64)
         step_command_inplace(state, command, us, world)
 
-    return _closed_loop(
+    return closed_loop(
         problem, lambda state, prev, t: _joint_search(problem, width, lookahead, random_ties, rng, None,
                                                       (state, prev, t, model)),
         lambda state, command: step_command_inplace(state, command, certain, model), execute_real, progress)

@@ -24,7 +24,7 @@ still invariant to the preferences' scale, and it never meets a dead end (the em
 always legal). The plan is a list of command bitmasks (:func:`gait_search.plan.execute_commands`).
 
 When commands may fail (``p_switch < 1``) it runs closed loop, like the beam
-(:func:`gait_search.beam._closed_loop`): the evolution assumes every command succeeds, the plan is
+(:func:`gait_search.closed_loop.closed_loop`): the evolution assumes every command succeeds, the plan is
 executed with the world's toggle draws (:func:`walker.model.toggle_draws`, so ``walker simulate
 --p-switch P --seed S`` replays it; joint commands: :func:`walker.commands.command_draws`, so
 ``walker.commands.simulate_commands(commands, seed=S)`` does), and whenever the real state differs
@@ -49,7 +49,7 @@ from numba import njit
 from walker.commands import NO_COMMAND, command_draws
 from walker.model import toggle_draws
 from walker.physics import gait_state_of, step_command_inplace
-from gait_search.beam import _closed_loop, _model_and_world
+from gait_search.closed_loop import closed_loop, model_and_world
 from gait_search.configs import CMAESConfig
 from gait_search.domain import NO_LEG, Problem, domain_execute, domain_legal, domain_n_actions, domain_step
 from gait_search.joint import NO_LEGAL_COMMAND, best_subset
@@ -227,7 +227,7 @@ def _decoded(problem: Problem, prefs: np.ndarray, start: Start, rng) -> np.ndarr
 
 
 def _executors(problem: Problem, seed, model, world):
-    """(execute_planned, execute_real) of :func:`gait_search.beam._closed_loop`: 1-based legs with
+    """(execute_planned, execute_real) of :func:`gait_search.closed_loop.closed_loop`: 1-based legs with
     the world's :func:`walker.model.toggle_draws`, or joint bitmasks with
     :func:`walker.commands.command_draws` (a stream from ``seed``, drawn step by step)."""
     if not problem.rules.joint:
@@ -244,9 +244,9 @@ def _executors(problem: Problem, seed, model, world):
 
 
 def _closed_loop_plan(problem: Problem, config: CMAESConfig, seed, rng, progress):
-    """:func:`gait_search.beam._closed_loop` with an evolution as the search; returns (1-based legs
+    """:func:`gait_search.closed_loop.closed_loop` with an evolution as the search; returns (1-based legs
     or joint bitmasks, interrupted, extras of the first evolution, evaluations in all, re-plans)."""
-    model, world = _model_and_world(problem)  # plan for the likely outcome: every command succeeds
+    model, world = model_and_world(problem)  # plan for the likely outcome: every command succeeds
     execute_planned, execute_real = _executors(problem, seed, model, world)
     first, spent, current = {}, [0], {"prefs": None, "done": 0}  # the first evolution; evaluations; the plan
 
@@ -263,7 +263,7 @@ def _closed_loop_plan(problem: Problem, config: CMAESConfig, seed, rng, progress
         current.update(prefs=prefs, done=done)
         return _decoded(problem, prefs, start, rng), stopped
 
-    taken, interrupted, replans = _closed_loop(problem, search, execute_planned, execute_real, progress)
+    taken, interrupted, replans = closed_loop(problem, search, execute_planned, execute_real, progress)
     return taken, interrupted, first, spent[0], replans
 
 

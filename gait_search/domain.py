@@ -88,6 +88,13 @@ class Problem:
     def kernel_params(self) -> np.ndarray:
         return self.params.kernel_vector(self.geometry.span)
 
+    def reliable_kernel_params(self) -> np.ndarray:
+        """The kernel parameters with every toggle succeeding: the likely outcome planners plan for
+        when ``p_switch < 1`` (they execute with the world's draws, then plan again)."""
+        prm = self.kernel_params()
+        prm[PRM_P_SWITCH] = 1.0
+        return prm
+
     def initial_state(self) -> np.ndarray:
         return physics.initial_state(self.geometry.bases)
 

@@ -101,16 +101,11 @@ def execute_commands(problem: Problem, planner: str, settings: dict, commands, s
     ``legs`` holds the 1-based leg of each step whose command has exactly one leg, and 0 for the
     others (a step with several legs or none); ``commands`` is the whole truth.
     """
-    from walker import layout
-    from walker.commands import command_legs, simulate_commands
+    from walker.commands import simulate_commands, step_legs
 
     commands = np.asarray(commands, dtype=np.int64)
     problem = _problem_done(problem, planner, len(commands), extras)
-    n = problem.n_cirri
     states = simulate_commands(commands, problem.geometry, problem.params, seed=seed)
-    single = [command_legs(int(c), n) for c in commands]
-    legs = np.array([ls[0] if len(ls) == 1 else 0 for ls in single], dtype=np.int64)
-    modes = layout.block(states, layout.MODE, n).astype(np.uint8)
-    traj = Trajectory(legs, states[:, layout.CX].copy(), states[:, layout.CY].copy(), states[:, layout.THETA].copy(),
-                      modes)
+    legs = np.array(step_legs(commands, problem.n_cirri), dtype=np.int64)
+    traj = Trajectory.from_states(states, legs)
     return Plan(planner, settings, problem, legs, traj, seed, search_seconds, extras or {}, commands)

@@ -24,14 +24,10 @@ True
 from __future__ import annotations
 
 from walker.errors import WalkerInputError
+from walker.gait import leg_bit  # the gait state's bit of a leg: a command uses the same bits
 
 NO_COMMAND = 0
 NONE_WORDS = ("0", "-", "none")  # how a step without a command is written in --legs
-
-
-def leg_bit(leg: int, n: int) -> int:
-    """The bit of 1-based ``leg`` in an N-bit command or gait state."""
-    return 1 << (n - leg)
 
 
 def legs_mask(legs, n: int) -> int:
@@ -147,13 +143,22 @@ def draws_per_step(command: int) -> int:
 
 def is_legal(gait_state: int, command: int, previous_command: int, n: int, min_attached: int, no_repeat: bool,
              max_legs: int) -> bool:
-    """The generalised gait rules (module docstring), for one command."""
-    size = command.bit_count()
-    if size > max_legs or (size == 0 and max_legs <= 1):
-        return False
-    if no_repeat and command & previous_command:
-        return False
-    return n - (gait_state ^ command).bit_count() >= min_attached
+    """The generalised gait rules (module docstring) for one command, from Python: the numba
+    :func:`walker.physics.command_legal`, the one implementation the planners and the env use."""
+    from walker.physics import command_legal  # numba: loaded on first use, not at import
+
+    return bool(command_legal(int(gait_state), n, int(command), int(previous_command), min_attached, no_repeat,
+                              max_legs))
+
+
+def step_legs(commands, n: int) -> list[int]:
+    """The 1-based leg of each step whose command is exactly one leg, 0 for the others (several legs or
+    none): the ``legs`` of a joint plan's :class:`walker.model.Trajectory`."""
+    out = []
+    for c in commands:
+        legs = command_legs(int(c), n)
+        out.append(legs[0] if len(legs) == 1 else 0)
+    return out
 
 
 def command_draws(p_switch: float, commands, rng) -> list:

@@ -23,7 +23,6 @@ import numpy as np
 from walker.commands import draws_per_step
 from walker.layout import CX
 from walker.model import toggle_uniforms
-from walker.params import PRM_P_SWITCH
 from walker.physics import step_command_inplace
 from gait_search.configs import MCTSConfig
 from gait_search.domain import Problem
@@ -71,8 +70,7 @@ class JointSearch:
         self.problem, self.config = problem, config
         rules = problem.rules
         self.prm = problem.kernel_params()
-        self.model = self.prm.copy()
-        self.model[PRM_P_SWITCH] = 1.0  # valuations assume the most likely outcome: toggles succeed
+        self.model = problem.reliable_kernel_params()  # valuations assume the likely outcome: toggles succeed
         self.use_max = BACKUP_CODES[config.backup] == BACKUP_MAX
         self.final_mode = FINAL_CODES[config.final]
         self.leaf_mode = LEAF_CODES[config.leaf]

@@ -9,7 +9,6 @@ import numpy as np
 
 from walker.model import toggle_draws
 from walker.errors import WalkerInputError
-from walker.params import PRM_P_SWITCH
 from gait_search.configs import MCTSConfig
 from gait_search.domain import NO_LEG, Problem, domain_execute
 from gait_search.mcts.chance import ChanceTree
@@ -101,8 +100,7 @@ class Incumbent:
     def __init__(self, problem: Problem, prm: np.ndarray, state: np.ndarray, seed):
         # its own random stream (greedy ties): the tree's draws stay those of the search without it
         self.problem, self.rng = problem, make_rng(seed, INCUMBENT_STREAM)
-        self.model = prm.copy()
-        self.model[PRM_P_SWITCH] = 1.0
+        self.model = problem.reliable_kernel_params()
         self.legs = np.full(problem.steps, NO_LEG, np.int64)  # 0-based, by absolute step; NO_LEG: greedy
         self.value = -np.inf
         self.improvements = 0
@@ -159,8 +157,7 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
     p_switch = problem.params.p_switch
     chance = config.chance and 0.0 < p_switch < 1.0  # otherwise every outcome is certain: the plain tree
     if chance:
-        reliable = prm.copy()
-        reliable[PRM_P_SWITCH] = 1.0  # outcomes are expanded explicitly (chance.py), each one deterministic
+        reliable = problem.reliable_kernel_params()  # outcomes are expanded explicitly (chance.py)
         _load_chance_kernels(problem, reliable, state, rng)
     t_start = time.perf_counter()
     incumbent = Incumbent(problem, prm, state, seed) if config.plan_completion == "greedy" else None
