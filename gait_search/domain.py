@@ -1,9 +1,12 @@
 """The one place where planners meet the walker: stepping, the gait-rule mask, the committed gain.
 
-The numba planners (beam, MCTS and its rollouts, the random gait) touch the walker only through
-the ``domain_*`` functions and ``LAG`` below, in the manner of mctx's ``recurrent_fn``; their own
-randomness (random legal picks, tie-breaking) comes from :mod:`gait_search.rng`. A planner for
-another domain swaps this module: its state vectors, its step, its action mask. :class:`Problem`
+The one-leg numba planners (beam, MCTS and its rollouts, the random gait) touch the walker only
+through the ``domain_*`` functions and ``LAG`` below, in the manner of mctx's ``recurrent_fn``;
+their own randomness (random legal picks, tie-breaking) comes from :mod:`gait_search.rng`. The
+joint-command kernels (:mod:`gait_search.joint`, :mod:`gait_search.mcts.joint_tree`, the joint
+paths of beam, baselines and CMA-ES) call :func:`walker.physics.step_command_inplace` and
+:func:`walker.physics.command_legal` directly: a planner for another domain swaps this module and
+those two calls. :class:`Problem`
 binds a layout, physics, rules and horizon to the arrays the kernels take. Everything here works
 on the flat float64 state vectors of :mod:`walker.physics` and 0-based legs (``NO_LEG`` = none).
 """
@@ -98,6 +101,3 @@ class Problem:
     def initial_state(self) -> np.ndarray:
         return physics.initial_state(self.geometry.bases)
 
-    def describe(self) -> dict:
-        return {"geometry": self.geometry.to_dict(), "params": self.params.to_dict(),
-                "rules": self.rules.to_dict(), "steps": self.steps}

@@ -314,11 +314,10 @@ def joint_beam_step(states, prev, n_beams, t, horizon, prm, min_attached, no_rep
         g = gait_state_of(states[b])
         if n <= ENUMERATE_MAX_CIRRI:
             count = legal_commands_into(g, n, prev[b], min_attached, no_repeat, max_legs, child_cmd)
-            score_children(states[b], child_cmd, count, prm, horizon, scratch, child_score)
         else:
             count = sampled_commands_into(states[b], g, prev[b], min_attached, no_repeat, max_legs, n_random, binom,
                                           rng, prm, horizon, scratch, child_cmd, child_score)
-            score_children(states[b], child_cmd, count, prm, horizon, scratch, child_score)
+        score_children(states[b], child_cmd, count, prm, horizon, scratch, child_score)
         for j in range(count):
             if child_score[j] >= threshold:
                 pool_score[m], pool_parent[m], pool_cmd[m] = child_score[j], b, child_cmd[j]

@@ -35,17 +35,17 @@ def runs_csv_text(runs) -> str:
 
 def write_noisy(runs, folder: str | Path, title: str) -> dict[str, Path]:
     """Write ``runs.csv`` and ``noisy.png`` (the paths, and the distribution of ``dx``)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure  # not pyplot: a library must not switch the caller's backend
 
     from walker.render.style import UNIT
 
     folder = Path(folder)
     paths = {"csv": io.write_text(folder / NOISY_CSV, runs_csv_text(runs))}
-    fig, (paths_ax, hist_ax) = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained")
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    paths_ax, hist_ax = fig.subplots(1, 2)
     for r in runs:
         paths_ax.plot(r.x - r.x[0], r.y - r.y[0], lw=0.8, alpha=0.7)
     paths_ax.plot([0], [0], "ko", ms=4, label="start")
@@ -62,8 +62,5 @@ def write_noisy(runs, folder: str | Path, title: str) -> dict[str, Path]:
     hist_ax.set_title("distribution of dx")
     hist_ax.legend(loc="best", fontsize="small")
     fig.suptitle(title)
-    try:
-        paths["figure"] = io.save_figure(fig, folder / NOISY_FIGURE)
-    finally:
-        plt.close(fig)
+    paths["figure"] = io.save_figure(fig, folder / NOISY_FIGURE)
     return paths

@@ -63,11 +63,11 @@ class Planner:
     def convert(self, name: str, value, what: str = "--set"):
         """``value`` (text or typed) as the type of setting ``name``; unknown names are refused."""
         if name == HORIZON:
-            return _convert(int, name, value, what)
+            return typed_value(int, name, value, what)
         if name not in self.settings():
             raise WalkerInputError(f"{what}: {self.name} has no setting {name!r}; valid names: "
                                    f"{', '.join(self.settings() + [HORIZON])}")
-        return _convert(type_of(self.config, name), name, value, what)
+        return typed_value(type_of(self.config, name), name, value, what)
 
     def make(self, **settings):
         """The validated settings object; values may be text (converted by type) or typed."""
@@ -84,7 +84,9 @@ class Planner:
         return getattr(importlib.import_module(module), function)(problem, config, seed, progress)
 
 
-def _convert(kind, name: str, value, what: str):
+def typed_value(kind, name: str, value, what: str):
+    """``value`` (text or already typed) as ``kind`` (``int``, ``float``, ``bool``, ``str`` or an
+    ``Optional`` of one): how sweeps and ``--set`` read every setting and model parameter."""
     optional = typing.get_origin(kind) is typing.Union and type(None) in typing.get_args(kind)
     if optional:
         kind = next(a for a in typing.get_args(kind) if a is not type(None))

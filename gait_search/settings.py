@@ -35,10 +35,6 @@ def help_of(cls, name: str) -> str:
     return next(f for f in dataclasses.fields(cls) if f.name == name).metadata.get("help", "")
 
 
-def choices_of(cls, name: str) -> tuple[str, ...] | None:
-    return next(f for f in dataclasses.fields(cls) if f.name == name).metadata.get("choices")
-
-
 def type_of(cls, name: str):
     """The declared type of setting ``name``: ``int``, ``float``, ``bool``, ``str``, a tuple type,
     or ``Optional[...]`` of one of them."""

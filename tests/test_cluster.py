@@ -25,24 +25,29 @@ def scheduler():
         cells.connect(cluster.scheduler_address).close()
 
 
-def _rows(path: Path, timing: str = "search_seconds") -> list[dict]:
+def _rows(path: Path) -> list[dict]:
     """The CSV's rows without the measured-time column (everything else is reproducible)."""
     with open(path, newline="", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     for r in rows:
-        assert float(r.pop(timing)) >= 0.0
+        assert float(r.pop("search_seconds")) >= 0.0
     return rows
 
 
+def _on_cluster_and_locally(cli, argv, scheduler, tmp_path, csv_name: str, expect: str):
+    """Run ``walker ARGV`` on the cluster and in this process; both tables (cluster's first)."""
+    rc, out, err = cli(*argv, "--scheduler", scheduler, "--out", tmp_path / "dask")
+    assert rc == 0, err
+    assert expect in out
+    rc, _, err = cli(*argv, "--workers", "1", "--out", tmp_path / "local")
+    assert rc == 0, err
+    return _rows(tmp_path / "dask" / csv_name), _rows(tmp_path / "local" / csv_name)
+
+
 def test_sweep_on_the_cluster_equals_the_local_sweep(cli, scheduler, tmp_path):
-    rc, out, err = cli(*SWEEP, "--scheduler", scheduler, "--out", tmp_path / "dask")
-    assert rc == 0, err
-    assert "6 computed" in out
-    rc, _, err = cli(*SWEEP, "--workers", "1", "--out", tmp_path / "local")
-    assert rc == 0, err
-    dask_rows = _rows(tmp_path / "dask" / "sweep.csv")
+    dask_rows, local_rows = _on_cluster_and_locally(cli, SWEEP, scheduler, tmp_path, "sweep.csv", "6 computed")
     assert len(dask_rows) == 6
-    assert dask_rows == _rows(tmp_path / "local" / "sweep.csv")
+    assert dask_rows == local_rows
     header = (tmp_path / "dask" / "sweep.csv").read_text().splitlines()[0]
     assert header == (tmp_path / "local" / "sweep.csv").read_text().splitlines()[0]
     # resumed on the cluster: nothing is computed again, the file is unchanged
@@ -75,15 +80,10 @@ def test_interrupted_cluster_sweep_keeps_finished_cells_and_resumes(scheduler, t
 def test_compare_on_the_cluster_equals_the_local_compare(cli, scheduler, tmp_path):
     argv = ("compare", "--steps", "8", "--seeds", "2", "--planners", "random,greedy,beam,mcts", "--width", "20",
             "--simulations", "30")
-    rc, out, err = cli(*argv, "--scheduler", scheduler, "--out", tmp_path / "dask")
-    assert rc == 0, err
-    assert "8 runs" in out
-    rc, _, err = cli(*argv, "--workers", "1", "--out", tmp_path / "local")
-    assert rc == 0, err
-    dask_rows = _rows(tmp_path / "dask" / "compare.csv")
+    dask_rows, local_rows = _on_cluster_and_locally(cli, argv, scheduler, tmp_path, "compare.csv", "8 runs")
     assert [(r["planner"], r["seed"]) for r in dask_rows] == [(p, s) for p in ("random", "greedy", "beam", "mcts")
                                                               for s in ("0", "1")]
-    assert dask_rows == _rows(tmp_path / "local" / "compare.csv")
+    assert dask_rows == local_rows
 
 
 @pytest.mark.parametrize("address, why", [

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 import walker
 import walker.gait
 from walker.errors import WalkerInputError
-from walker.geometry import default_geometry, load_geometry, parse_geometry
+from walker.geometry import Geometry, default_geometry, load_geometry, parse_geometry
 
 from conftest import assert_one_line_error, geometry_text
 
@@ -185,3 +185,13 @@ def test_63_is_the_largest_state_that_fits():
         w.step(leg)
     assert w.gait_state == (1 << 63) - 1
     assert walker.gait.decode(w.gait_state, 63) == [1] * 63
+
+
+@pytest.mark.parametrize("n", [2, 64, 70])
+def test_a_hand_made_geometry_outside_3_to_63_cirri_is_refused(n):
+    # the kernels pack the modes into one int64 gait state: a larger layout would get wrong masks
+    names = tuple(f"c{i}" for i in range(n))
+    with pytest.raises(WalkerInputError, match=f"{n} cirri"):
+        Geometry(names, np.arange(2 * n, dtype=float).reshape(n, 2))
+    with pytest.raises(WalkerInputError, match="names but"):
+        Geometry(("a", "b", "c"), np.zeros((4, 2)))

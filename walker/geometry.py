@@ -48,6 +48,12 @@ class Geometry:
         bases = np.array(self.bases, dtype=np.float64).reshape(-1, 2)
         bases.setflags(write=False)
         object.__setattr__(self, "bases", bases)
+        # every kernel packs the modes into one int64 gait state: a layout outside this range would
+        # silently get wrong masks (parse_geometry says the same, naming the file's line)
+        if not MIN_CIRRI <= len(self.names) <= MAX_CIRRI:
+            raise WalkerInputError(f"{self.name}: {len(self.names)} cirri; a layout has {MIN_CIRRI} to {MAX_CIRRI}")
+        if bases.shape[0] != len(self.names):
+            raise WalkerInputError(f"{self.name}: {len(self.names)} names but {bases.shape[0]} bases")
 
     @property
     def n_cirri(self) -> int:

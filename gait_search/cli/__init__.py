@@ -43,12 +43,6 @@ def _flush_warnings(rc: int) -> int:
     return rc
 
 
-def fail(message: str, code: int = 2) -> "typer.Exit":
-    """Print one error line and return the Exit to raise."""
-    print(f"walker: error: {message}", file=sys.stderr)
-    return typer.Exit(code)
-
-
 class _Interrupted(Exception):
     """Ctrl-C that a command did not handle itself (typer would turn it into a silent exit 130)."""
 

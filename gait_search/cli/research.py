@@ -34,7 +34,6 @@ def _parse_sets(items, what: str = "--set") -> dict:
     return out
 
 
-_fmt_time = format_seconds
 
 
 @app.command()
@@ -104,8 +103,6 @@ def sweep(
         if variable == "simulations":
             raise WalkerInputError("--simulations is the swept variable; give its values with --vary only")
         fixed["simulations"] = simulations
-    elif name == "mcts" and variable != "simulations":
-        fixed.setdefault("simulations", 100)
     seed_list = parse_seeds(seeds)
     if steps < 1:
         raise WalkerInputError(f"--steps must be >= 1, not {steps}")
@@ -144,7 +141,7 @@ def _print_sweep(result) -> None:
         table.add_column(name, justify="right", no_wrap=True)
     for s in result.summary():
         table.add_row(format_value(s["value"]), str(s["n"]), f"{s['distance_mean']:.4f} ± {s['distance_sd']:.4f}",
-                      f"{s['distance_min']:.4f}", f"{s['distance_max']:.4f}", _fmt_time(s["seconds_mean"]))
+                      f"{s['distance_min']:.4f}", f"{s['distance_max']:.4f}", format_seconds(s["seconds_mean"]))
     Console().print(table)
 
 
@@ -221,7 +218,7 @@ def _print_compare(result) -> None:
     for s in result.summary:
         frac = "" if s["fraction_mean"] is None else f"{s['fraction_mean']:.1%}"
         table.add_row(s["planner"], str(s["n"]), f"{s['distance_mean']:.4f} ± {s['distance_sd']:.4f}",
-                      f"{s['distance_min']:.4f}", f"{s['distance_max']:.4f}", frac, _fmt_time(s["seconds_mean"]))
+                      f"{s['distance_min']:.4f}", f"{s['distance_max']:.4f}", frac, format_seconds(s["seconds_mean"]))
     console = Console()
     console.print(table)
     if result.best is not None:

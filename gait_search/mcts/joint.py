@@ -155,8 +155,8 @@ def joint_mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: in
     root_visits: list[int] = []
     improvements = 0
     interrupted = False
+    t_start = time.perf_counter()  # the incumbent's first completions are search: timed, as in the one-leg planner
     incumbent = search.seed_incumbent(state) if config.plan_completion == "greedy" else None
-    t_start = time.perf_counter()
     try:
         for t in range(problem.steps):
             previous = commands[-1] if commands else START_COMMAND

@@ -97,7 +97,7 @@ class Incumbent:
     """The fortified rollout's incumbent plan (:mod:`.incumbent`): a complete command sequence to the
     horizon and its exact return under the model with reliable commands (the most likely outcome)."""
 
-    def __init__(self, problem: Problem, prm: np.ndarray, state: np.ndarray, seed):
+    def __init__(self, problem: Problem, state: np.ndarray, seed):
         # its own random stream (greedy ties): the tree's draws stay those of the search without it
         self.problem, self.rng = problem, make_rng(seed, INCUMBENT_STREAM)
         self.model = problem.reliable_kernel_params()
@@ -160,7 +160,7 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
         reliable = problem.reliable_kernel_params()  # outcomes are expanded explicitly (chance.py)
         _load_chance_kernels(problem, reliable, state, rng)
     t_start = time.perf_counter()
-    incumbent = Incumbent(problem, prm, state, seed) if config.plan_completion == "greedy" else None
+    incumbent = Incumbent(problem, state, seed) if config.plan_completion == "greedy" else None
     # the fortified search plans for the likely outcome (commands succeed), like the closed-loop beam
     tree_prm = prm if incumbent is None else incumbent.model
     if chance:

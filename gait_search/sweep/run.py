@@ -14,6 +14,7 @@ from walker.errors import WalkerInputError
 from gait_search import planners as registry
 from gait_search.cells import check_backend, run_cells
 from gait_search.planners import HORIZON
+from gait_search.settings import type_of
 from gait_search.stats import sample_sd
 from gait_search.sweep.resume import _csv_text, _diff, _row_line, read_rows, sweep_columns
 from gait_search.sweep.values import _sort_key, format_value
@@ -41,8 +42,7 @@ def convert_value(planner: str, variable: str, value, what: str = "--vary"):
 
     if variable not in model_variables():
         return registry.get(planner, "--planner").convert(variable, value, what)
-    kind = {f.name: f.type for f in dataclasses.fields(WalkerParams)}[variable]
-    typed = registry._convert(str if kind in ("str", str) else float, variable, value, what)
+    typed = registry.typed_value(type_of(WalkerParams, variable), variable, value, what)
     try:
         WalkerParams(**{variable: typed})
     except WalkerInputError as exc:

@@ -13,7 +13,6 @@ from walker.env.core import REFUSAL_PENALTY, EnvCore, WalkerBuffers, check_optio
 from walker.errors import WalkerInputError
 from walker.gait import GaitRules
 from walker.geometry import Geometry
-from walker.layout import MAX_CIRRI
 from walker.params import WalkerParams
 
 
@@ -77,8 +76,7 @@ class EuplotesVectorEnv(VectorEnv):
     def _infos(self) -> dict:
         B, w = self.num_envs, self._w
         on = np.ones(B, np.bool_)
-        gs = np.array([physics.gait_state_of(s) for s in w.states], dtype=np.int64) if self.core.n <= MAX_CIRRI \
-            else np.zeros(B, np.int64)  # a hand-made Geometry may exceed the int64 bitmask's 63 cirri
+        gs = np.array([physics.gait_state_of(s) for s in w.states], dtype=np.int64)  # Geometry holds <= 63 cirri
         return {"action_mask": w.mask.copy(), "_action_mask": on.copy(), "rule_broken": w.broken.copy(),
                 "_rule_broken": on.copy(), "refused": w.refused(), "_refused": on.copy(), "gait_state": gs, "_gait_state": on.copy(), "distance": w.distance(),
                 "_distance": on.copy(), "step": w.t.copy(), "_step": on.copy()}
