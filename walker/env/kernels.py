@@ -69,9 +69,9 @@ def observe_into(s, n, prev, theta0, inv_len, rim, prm, out):
 
 
 @njit(cache=True)
-def mask_into(s, n, prev, min_attached, no_repeat, noop, out):
-    """Action mask (int8) into ``out``; returns the number of legal toggles (the no-op not counted)."""
-    legal = np.empty(n, np.bool_)
+def mask_into(s, n, prev, min_attached, no_repeat, noop, legal, out):
+    """Action mask (int8) into ``out`` (``legal``: (N,) bool scratch); returns the number of legal
+    toggles (the no-op not counted)."""
     count = physics.legal_into(s, n, prev, min_attached, no_repeat, legal)
     for i in range(n):
         out[i] = 1 if legal[i] else 0
@@ -116,13 +116,14 @@ def step_rows(states, actions, us, prm, prev, theta0, ux, uy, min_attached, no_r
         rewards[b] = r
         broken[b] = forbidden
         observe_into(s, n, prev[b], theta0[b], inv_len, rim, prm, obs[b])
-        n_legal[b] = mask_into(s, n, prev[b], min_attached, no_repeat, noop, masks[b])
+        n_legal[b] = mask_into(s, n, prev[b], min_attached, no_repeat, noop, legal, masks[b])
 
 
 @njit(cache=True)
 def observe_rows(states, prev, theta0, prm, min_attached, no_repeat, noop, inv_len, rim, obs, masks, n_legal):
     """Observe and mask every row of ``states`` (after a reset)."""
     n = physics.n_cirri_of(states.shape[1])
+    legal = np.empty(n, np.bool_)
     for b in range(states.shape[0]):
         observe_into(states[b], n, prev[b], theta0[b], inv_len, rim, prm, obs[b])
-        n_legal[b] = mask_into(states[b], n, prev[b], min_attached, no_repeat, noop, masks[b])
+        n_legal[b] = mask_into(states[b], n, prev[b], min_attached, no_repeat, noop, legal, masks[b])
