@@ -271,6 +271,8 @@ def cmaes_plan(problem: Problem, config: CMAESConfig | None = None, seed: int | 
     """The best gait CMA-ES finds in ``config.evaluations`` evaluations; closed loop when ``p_switch < 1``;
     joint commands (an :func:`gait_search.plan.execute_commands` plan) when ``rules.max_legs > 1``."""
     config = config or CMAESConfig()
+    # load the decoding kernel (numba's cache) outside the clock, on a throw-away one-step matrix and rng
+    _decoded(problem, np.zeros((1, problem.n_cirri)), _first_start(problem), make_rng(0))
     t0 = time.perf_counter()
     rng = make_rng(seed)
     if problem.params.p_switch >= 1.0:  # a deterministic walker: the plan is what happens
