@@ -17,7 +17,7 @@ never end worse. With ``p_switch = 1`` the walker is deterministic: the plan is 
 
 With joint commands (``rules.max_legs > 1``, :mod:`walker.commands`) a step's preference row is
 decoded into the legal command with the largest *sum* of its legs' preferences
-(:func:`gait_search.joint.best_subset`, exact): a leg joins the command when its preference helps,
+(:func:`walker.command_search.best_subset`, exact): a leg joins the command when its preference helps,
 and the command is empty when none does. That is the legal argmax generalised (with one leg
 allowed it is the legal argmax again, but ``max_legs = 1`` keeps the path above, byte for byte),
 still invariant to the preferences' scale, and it never meets a dead end (the empty command is
@@ -52,7 +52,7 @@ from walker.physics import gait_state_of, step_command_inplace
 from gait_search.closed_loop import closed_loop, model_and_world
 from gait_search.configs import CMAESConfig
 from gait_search.domain import NO_LEG, Problem, domain_execute, domain_legal, domain_n_actions, domain_step
-from gait_search.joint import NO_LEGAL_COMMAND, best_subset
+from walker.command_search import NO_LEGAL_COMMAND, best_subset
 from gait_search.plan import Plan, execute, execute_commands
 from gait_search.rng import make_rng, offer_max
 
@@ -98,7 +98,7 @@ def decode_batch(prefs, s0, previous_leg, prm, min_attached, no_repeat, rng, wor
 def decode_joint_batch(prefs, s0, previous_command, prm, min_attached, no_repeat, max_legs, commands, gains):
     """Decode each (T, N) preference matrix of ``prefs`` (P, T, N) into joint ``commands`` (P, T)
     (bitmasks) and its distance into ``gains`` (P,): at each step the legal command with the largest
-    summed preference (:func:`gait_search.joint.best_subset`) from state ``s0``, reached by
+    summed preference (:func:`walker.command_search.best_subset`) from state ``s0``, reached by
     ``previous_command`` (0 at the start). The search model is deterministic (every toggle succeeds).
     A dead end (none legal: only if ``s0`` breaks the attachment minimum) is ``NO_LEGAL_COMMAND``
     from there on and loses :data:`DEAD_END_PENALTY` per missing step.

@@ -45,15 +45,17 @@ def test_module_doctests():
 @settings(max_examples=200, deadline=None)
 @given(n=st.integers(3, 7), gait=st.integers(0, 127), prev=st.integers(0, 127), min_attached=st.integers(0, 4),
        no_repeat=st.booleans(), max_legs=st.integers(1, 7), seed=st.integers(0, 10_000))
-def test_best_legal_command_is_the_exact_argmax(n, gait, prev, min_attached, no_repeat, max_legs, seed):
+def test_the_projection_search_is_the_exact_argmax(n, gait, prev, min_attached, no_repeat, max_legs, seed):
+    from walker.command_search import NO_LEGAL_COMMAND, best_subset
+
     full = (1 << n) - 1
     gait, prev = gait & full, prev & full
     scores = np.random.default_rng(seed).normal(size=n).round(1)  # rounded: ties happen
-    got = int(joint.best_legal_command(gait, n, scores, full, prev, min_attached, no_repeat, max_legs))
+    got = int(best_subset(gait, scores, prev, min_attached, no_repeat, max_legs))
     legal = [c for c in range(full + 1) if commands.is_legal(gait, c, prev, n, min_attached, no_repeat, max_legs)]
     value = {c: sum(scores[i] for i in range(n) if c >> (n - 1 - i) & 1) for c in legal}
     if not legal:
-        assert got == joint.NO_LEGAL
+        assert got == NO_LEGAL_COMMAND
         return
     assert got in value and value[got] == pytest.approx(max(value.values()), abs=1e-12)
 

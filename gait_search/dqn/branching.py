@@ -8,7 +8,7 @@ it is, toggle it), so the network has ``2 N`` outputs where a flat DQN would nee
 - **Decoding a legal joint action**: the per-leg argmax would toggle every leg whose toggle
   advantage ``Q_d(s, 1) - Q_d(s, 0)`` is positive; the gait rules couple the legs, so the
   decoded command is instead the *legal* command of highest summed advantage, found exactly by
-  :func:`walker.env.joint.best_legal_command` (O(N^2): legality depends only on how many legs
+  :func:`walker.command_search.best_subset` (O(N log N): legality depends only on how many legs
   detach and attach). When every leg set by the per-leg argmax is legal together, it is that set.
 - **Target**: the paper's mean over branches, ``y = r + gamma * (1/N) sum_d Q_d^-(s', a'_d)``,
   with ``a'`` the command decoded from the online network at ``s'`` (Double DQN) and ``Q^-`` the

@@ -11,7 +11,7 @@ probability stays in ``[P_FLOOR, 1 - P_FLOOR]``), where ``delta_i`` is the lag-a
 of toggling leg i alone (its step plus the ``LAG`` committed steps, against the empty command). The
 marginals are computed once per node (N + 1 short evaluations) and cached in ``deltas``.
 
-The rules are met by construction, not by repairing a sample: :func:`gait_search.joint.best_subset`
+The rules are met by construction, not by repairing a sample: :func:`walker.command_search.best_subset`
 finds the legal command with the largest summed per-leg key exactly (the rules depend only on how
 many legs are released and attached), in O(N log N). The proposal's mode (:func:`greedy_command`, every node's
 first child) is the best subset of the marginals: under a cap ``max_legs`` the K best legs by gain,
@@ -33,7 +33,7 @@ from numba import njit
 from walker.layout import LAG
 from walker.params import PRM_P_SWITCH
 from walker.physics import command_legal, committed_gain, n_cirri_of, popcount, step_command_inplace
-from gait_search.joint import NO_LEGAL_COMMAND, best_subset, leg_mask
+from walker.command_search import NO_LEGAL_COMMAND, best_subset, leg_mask
 from gait_search.rng import uniform
 
 NO_NODE = -1  # an empty link (no parent, child or sibling)

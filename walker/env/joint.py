@@ -6,7 +6,8 @@
 (SPEC "Joint commands"); its observation is the one-leg env's, where the ``OBS_PREVIOUS`` field
 holds every leg of the previous command (the same field as the one-hot for a one-leg command).
 
-The batch kernels here (:func:`best_legal_command`, :func:`decode_rows`, :func:`step_rows`) and
+The batch kernels here (:func:`decode_rows`, :func:`step_rows`; both project with
+:func:`walker.command_search.best_subset`) and
 the buffer class :class:`JointWalkers` are what the branching DQN (``gait_search.dqn.branching``)
 steps directly: the env is a batch of one.
 """
@@ -22,80 +23,23 @@ from walker import layout, physics
 from walker.commands import command_legs, legs_mask
 from walker.env.core import EnvCore
 from walker.env.kernels import obs_start, observe_into
+from walker.command_search import NO_LEGAL_COMMAND, best_subset
 from walker.errors import WalkerInputError
 from walker.gait import GaitRules
 from walker.layout import CX, CY, MODE, OBS_MODES, OBS_PREVIOUS, THETA, obs_slice
 
 JOINT_ENV_ID = "walker/EuplotesJoint-v0"
-NO_LEGAL = -1  # best_legal_command: no legal command among the candidates (max_legs = 1 only)
 _OPTIONS = ("random_modes", "random_heading", "state", "previous_command")
 
 
-# -- the legality projection -------------------------------------------------------------------------
-
-@njit(cache=True)
-def best_legal_command(gait_state, n, scores, candidates, previous, min_attached, no_repeat, max_legs):
-    """The legal command (bitmask) of highest summed ``scores`` made of ``candidates`` legs.
-
-    Exact, in O(N^2): a command's legality (:func:`walker.physics.command_legal`) depends only on
-    how many of its legs detach (cirri attached now) and attach (cirri moving now), so the best
-    command takes the ``d`` best-scored detaching and the ``a`` best-scored attaching candidates
-    for the best pair ``(a, d)`` with ``a + d <= max_legs``, ``d - a <= attached - min_attached``
-    (and ``a + d >= 1`` when ``max_legs = 1``). Legs of ``previous`` are no candidates under
-    ``no_repeat``. Ties go to the smaller command, then to lower legs. ``NO_LEGAL`` when no
-    command is legal (only with ``max_legs = 1``: otherwise the empty command always is, from any
-    state with ``min_attached`` cirri attached).
-    """
-    order = np.argsort(-scores, kind="mergesort")  # best first; stable: lower legs win ties
-    det = np.empty(n + 1)
-    att = np.empty(n + 1)
-    det_leg = np.empty(n, np.int64)
-    att_leg = np.empty(n, np.int64)
-    det[0] = 0.0
-    att[0] = 0.0
-    nd = 0
-    na = 0
-    for k in range(n):
-        i = order[k]
-        bit = np.int64(1) << (n - 1 - i)
-        if (candidates & bit) == 0 or (no_repeat and (previous & bit) != 0):
-            continue
-        if gait_state & bit:  # moving now: commanding it attaches it
-            att[na + 1] = att[na] + scores[i]
-            att_leg[na] = i
-            na += 1
-        else:
-            det[nd + 1] = det[nd] + scores[i]
-            det_leg[nd] = i
-            nd += 1
-    budget = n - physics.popcount(gait_state) - min_attached
-    best = -np.inf
-    best_a = -1
-    best_d = -1
-    for size in range(0 if max_legs > 1 else 1, min(max_legs, na + nd) + 1):
-        for d in range(max(0, size - na), min(size, nd) + 1):
-            a = size - d
-            if d - a <= budget and det[d] + att[a] > best:
-                best = det[d] + att[a]
-                best_a = a
-                best_d = d
-    if best_a < 0:
-        return np.int64(NO_LEGAL)
-    command = np.int64(0)
-    for k in range(best_d):
-        command |= np.int64(1) << (n - 1 - det_leg[k])
-    for k in range(best_a):
-        command |= np.int64(1) << (n - 1 - att_leg[k])
-    return command
-
+# -- the legality projection: walker.command_search.best_subset -----------------------------------
 
 @njit(cache=True)
 def decode_rows(gait_states, n, scores, previous, min_attached, no_repeat, max_legs, out):
-    """Per row, :func:`best_legal_command` over all legs with ``scores[b]`` (a Q head's advantages)."""
-    every = (np.int64(1) << n) - 1
+    """Per row, the legal command of highest summed ``scores[b]`` (a Q head's advantages):
+    :func:`walker.command_search.best_subset`, ``NO_LEGAL_COMMAND`` where none is legal."""
     for b in range(gait_states.shape[0]):
-        out[b] = best_legal_command(gait_states[b], n, scores[b], every, previous[b], min_attached, no_repeat,
-                                    max_legs)
+        out[b] = best_subset(gait_states[b], scores[b], previous[b], min_attached, no_repeat, max_legs)
     return out
 
 
@@ -124,18 +68,20 @@ def step_rows(states, requested, us, prm, previous, theta0, ux, uy, min_attached
               rim, obs, executed, rewards):
     """Step every row b with the projection of ``requested[b]`` and observe it.
 
-    The projection is the largest legal subset of the requested legs (:func:`best_legal_command`
-    with unit scores); with none (``max_legs = 1`` only) the step is command-free. Writes the
+    The projection is the largest legal subset of the requested legs
+    (:func:`walker.command_search.best_subset` with unit keys, ``-inf`` for the legs not requested;
+    ties go to fewer released cirri, then lower legs); with none (``max_legs = 1`` only) the step is command-free. Writes the
     executed command, the reward (displacement along ``(ux, uy)``) and the observation, and sets
     ``previous`` to the executed command.
     """
     n = physics.n_cirri_of(states.shape[1])
-    ones = np.ones(n)
+    keys = np.empty(n)
     for b in range(states.shape[0]):
         s = states[b]
-        c = best_legal_command(physics.gait_state_of(s), n, ones, requested[b], previous[b], min_attached,
-                               no_repeat, max_legs)
-        if c == NO_LEGAL:
+        for i in range(n):
+            keys[i] = 1.0 if (requested[b] >> (n - 1 - i)) & 1 else -np.inf
+        c = best_subset(physics.gait_state_of(s), keys, previous[b], min_attached, no_repeat, max_legs)
+        if c == NO_LEGAL_COMMAND:
             c = np.int64(0)
         x0 = s[CX]
         y0 = s[CY]
