@@ -85,10 +85,11 @@ def _simulate(commands, one_leg, geometry, params, seed):
         from walker.model import simulate
 
         return simulate(one_leg, geometry, params, seed=seed)
-    from walker.commands import simulate_commands
+    from walker.commands import simulate_commands, step_legs
     from walker.model import Trajectory
 
-    return Trajectory.from_states(simulate_commands(commands, geometry, params, seed=seed), [0] * len(commands))
+    states = simulate_commands(commands, geometry, params, seed=seed)
+    return Trajectory.from_states(states, step_legs(commands, geometry.n_cirri))
 
 
 # short table headers (the full names are runs.csv's columns), and what each means
