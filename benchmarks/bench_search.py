@@ -40,7 +40,7 @@ PLANNERS = {
                                              plan_completion="none"), s),
         "--planners mcts --set mcts.leaf=zero --set mcts.backup=mean --set mcts.final=value "
         "--set mcts.exploration=1 --set mcts.plan_completion=none"),
-    "MCTS, last round's default (no plan completion)": (
+    "MCTS without plan completion (the 0.1 default)": (
         lambda p, s: mcts_plan(p, MCTSConfig(plan_completion="none"), s),
         "--planners mcts --set mcts.plan_completion=none"),
     "MCTS default (depth 4, 100 sims, committed leaf, max backup, plan completion)": (
@@ -73,8 +73,8 @@ def main() -> None:
 
 
 def sweeps() -> None:
-    """The sweeps the README quotes: the exploration constant (last round's default MCTS, no plan
-    completion, where it mattered), and depth under the study's settings (also without plan completion)."""
+    """The sweeps the results page quotes: the exploration constant (MCTS without plan completion, the
+    0.1 default, where it mattered), and depth under the study's settings (also without plan completion)."""
     print("\nexploration constant, MCTS without plan completion, 100 steps, seeds 0-9 (mean distance):")
     problem = Problem.make(100)
     for c in (0.5, 1.0, 2.0, 4.0, 8.0):

@@ -64,9 +64,7 @@ plugins:
             docstring_style: google
             docstring_options:
               warn_missing_types: false   # types live in the signatures, not in the docstrings
-              # A docstring that documents several parameters in one entry (gait_search/sweep/run.py,
-              # "geometry, params, rules:") is the one reason for this; set it back to true once it is split.
-              warn_unknown_params: false
+              warn_unknown_params: true    # a documented parameter the signature lacks is an error
             show_source: false
             show_submodules: true
             show_root_heading: true
@@ -93,6 +91,7 @@ nav:
   - Dask clusters: dask.md
   - Results and benchmarks: results.md
   - File formats: file-formats.md
+  - What survives what: faults.md
   - API reference:
       - api/index.md
       - walker: api/walker.md

@@ -7,25 +7,33 @@ a pure function of its inputs (no timing, no randomness): the same gait gives th
 
 Definitions
 -----------
-*Command lag.* A command changes the modes at once but moves the cell only two steps later (SPEC
-"One step", 5). So the last two commands of any finite-horizon plan cannot change its distance,
-and planners leave them arbitrary; and the displacement of step ``t`` is set by the commands up to
-``t - 2``. ``LAG = 2`` below is that delay.
+*Command lag.* A command changes the modes at once but moves the cell only two steps later
+(part 5 of [one step](../model.md#one-step) of the model). So the last two commands of any
+finite-horizon plan cannot change its distance, and planners leave them arbitrary; and the
+displacement of step ``t`` is set by the commands up to ``t - 2``. ``LAG = 2`` below is that delay.
 
-*Period.* The steady-state period is the smallest ``p`` for which the tail of the leg sequence is
-``p``-periodic: there is a window ``[start, end)`` of commands with ``legs[t] == legs[t - p]`` for
-every ``t`` in ``[start + p, end)``, that holds at least ``MIN_CYCLES`` (3) full periods, and that
-ends no earlier than ``LAG`` commands before the horizon (the free final commands may break the
-pattern). Any non-periodic prefix (the transient: cirri being released or parked before the
-rhythm starts) is tolerated; ``transient_steps = start``. ``periodic_fraction = (end - start) / T``
-is the share of the whole sequence the periodic window explains. A random gait has no such tail:
-``period`` is then ``None`` (and so are the values below that need a cycle).
+*Steps and commands.* Every step takes one command (one leg, several legs, or none), so a count
+of commands is a count of steps, whatever the leg cap: ``period``, ``cycle`` and the windows
+below are all in steps.
 
-*Gait cycle.* If a leg is commanded an odd number of times per period, the modes repeat only every
-``2 p`` commands; ``cycle`` is the smallest multiple of ``p`` after which the modes repeat inside
-the window (``p`` or ``2 p`` when every toggle succeeds). Per-cycle quantities use the *last* cycle
-of the window: commands ``[end - cycle, end)`` and the states ``end - cycle + 1 .. end`` they
-produce.
+*Command period.* ``period`` is the smallest ``p`` for which the tail of the command sequence is
+``p``-periodic: there is a window ``[start, end)`` of commands with ``commands[t] == commands[t - p]``
+(the same set of legs) for every ``t`` in ``[start + p, end)``, that holds at least ``MIN_CYCLES``
+(3) full periods, and that ends no earlier than ``LAG`` commands before the horizon (the free
+final commands may break the pattern). Any non-periodic prefix (the transient: cirri being
+released or parked before the rhythm starts) is tolerated; ``transient_steps = start``.
+``periodic_fraction = (end - start) / T`` is the share of the whole sequence the periodic window
+explains. A random gait has no such tail: ``period`` is then ``None`` (and so are the values below
+that need a cycle).
+
+*Gait cycle.* A command toggles its cirri, so if a leg is commanded an odd number of times per
+command period, the stance pattern (the modes) repeats only every ``2 p`` steps: the commands
+``10, 9`` repeated detach 10 and 9, then re-attach them. ``cycle`` is the smallest multiple of
+``p`` after which the modes repeat inside the window (``p`` or ``2 p`` when every toggle
+succeeds): the gait's period, after which commands and modes both repeat. ``cycle_legs`` (and, for
+joint commands, ``cycle_commands``) list the ``cycle`` commands of one cycle, and ``walker
+analyze`` prints both numbers in steps. Per-cycle quantities use the *last* cycle of the window:
+commands ``[end - cycle, end)`` and the states ``end - cycle + 1 .. end`` they produce.
 
 *Steady speed.* Distance per step over whole cycles of the periodic part, shifted by the lag:
 ``(x[b] - x[a]) / (b - a)`` with ``b = min(end + LAG, T)`` and ``a = b - k * cycle`` as early as

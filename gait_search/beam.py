@@ -14,7 +14,9 @@ like Python's ``max``).
 
 When commands may fail (``p_switch < 1``) both run closed loop: they plan as if every command
 succeeds, execute with the world's toggle draws, and re-plan from the real state whenever an
-outcome differs from the plan. With ``p_switch = 1`` nothing ever differs: one search.
+outcome differs from the plan. With ``p_switch = 1`` nothing ever differs: one search. A re-plan
+looks at most :data:`gait_search.closed_loop.REPLAN_WINDOW` commands ahead (the rest of the horizon
+when it is shorter), so a long unreliable walk costs time linear in its length.
 
 Greedy is beam search of width 1. With ``lookahead=0`` it ranks by the immediate reward, which no
 command can change (a command moves the cell ``LAG`` steps later), so every choice is a tie: that
@@ -33,11 +35,13 @@ from numba import njit
 
 from walker.rules import binomial_table
 from gait_search.children import RANDOM_CHILDREN, children_into, max_children, scratch_states, score_children
-from gait_search.closed_loop import closed_loop, executors
+from gait_search.closed_loop import closed_loop, executors, replan_problem
 from gait_search.configs import BeamConfig, GreedyConfig
 from gait_search.domain import LAG, Problem, domain_execute, domain_n_legs
 from gait_search.plan import Plan, execute, warm_up
 from gait_search.rng import make_rng, randint
+
+CHUNK_SECONDS = 0.05  # a kernel call that took less runs twice the steps next time
 
 
 @njit(cache=True)
@@ -84,16 +88,13 @@ def _best_first(scores, perm, width):
 
 
 @njit(cache=True)
-def beam_step(states, prev, n_beams, horizon, random_ties, prm, min_attached, no_repeat, max_legs, allow_empty,
-              n_random, binom, rng, scratch, child_cmd, child_score, next_states, parent_out, command_out,
-              cand_parent, cand_cmd, scores, perm):
-    """Extend the ``n_beams`` rows of ``states`` (``prev``: their last commands) by every child; keep
-    the ``width`` best (``width`` = rows of ``states``), best first. Returns the new beam count (0
-    when no command is legal) and the candidate buffers ``cand_parent``, ``cand_cmd``, ``scores``,
-    ``perm`` (grown when too short; kept by the caller for the next step, so that millions of
-    children do not cost fresh memory every step). ``parent_out`` and ``command_out`` (W,) record
-    where each survivor came from; ``child_cmd`` and ``child_score`` hold one state's children
-    (:func:`max_children`)."""
+def _beam_step(states, prev, n_beams, horizon, random_ties, prm, min_attached, no_repeat, max_legs, allow_empty,
+               n_random, binom, rng, scratch, child_cmd, child_score, next_states, parent_out, command_out,
+               cand_parent, cand_cmd, scores, perm):
+    """One step of :func:`beam_steps`: extend the ``n_beams`` rows of ``states`` (``prev``: their last
+    commands) by every child; keep the ``width`` best (``width`` = rows of ``states``), best first.
+    Returns the new beam count (0 when no command is legal) and the candidate buffers, grown when
+    too short. ``parent_out`` and ``command_out`` (W,) record where each survivor came from."""
     width = states.shape[0]
     most = child_cmd.shape[0]  # the most children of one state
     nc = 0
@@ -127,6 +128,32 @@ def beam_step(states, prev, n_beams, horizon, random_ties, prm, min_attached, no
     return kept, cand_parent, cand_cmd, scores, perm
 
 
+@njit(cache=True)
+def beam_steps(states, prev, n_beams, t_from, t_to, steps, lookahead, random_ties, prm, min_attached, no_repeat,
+               max_legs, allow_empty, n_random, binom, rng, scratch, child_cmd, child_score, next_states, parents,
+               commands, cand_parent, cand_cmd, scores, perm):
+    """Steps ``t_from .. t_to - 1`` of a beam over a horizon of ``steps``: at each, every kept row of
+    ``states`` (``prev``: their last commands) is extended by each of its children, and the
+    ``width`` best (``width`` = rows of ``states``) are kept, best first; ``parents[t]`` and
+    ``commands[t]`` (W,) record where each survivor came from. Children are ranked by x one step on
+    plus the committed gain of ``min(lookahead, steps - t - 1)`` more steps.
+
+    Several steps per call, because calling a kernel with this many arguments costs about as much
+    as a greedy step. Returns (the beam count, the steps done: ``t_to``, or the step where no
+    command was legal, and the candidate buffers, grown when too short; the caller keeps them for
+    the next call, so that millions of children do not cost fresh memory every step)."""
+    for t in range(t_from, t_to):
+        horizon = max(0, min(lookahead, steps - t - 1))
+        kept, cand_parent, cand_cmd, scores, perm = _beam_step(
+            states, prev, n_beams, horizon, random_ties, prm, min_attached, no_repeat, max_legs, allow_empty,
+            n_random, binom, rng, scratch, child_cmd, child_score, next_states, parents[t], commands[t], cand_parent,
+            cand_cmd, scores, perm)
+        if kept == 0:
+            return n_beams, t, cand_parent, cand_cmd, scores, perm
+        n_beams = kept
+    return n_beams, t_to, cand_parent, cand_cmd, scores, perm
+
+
 def _best_sequence(choices, parents, t0: int, done: int) -> np.ndarray:
     """The commands of steps ``t0 .. done - 1`` that lead to the best survivor (row 0: they are sorted)."""
     seq = np.empty(done - t0, np.int64)
@@ -157,18 +184,22 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
     parents = np.zeros((problem.steps, width), np.int64)
     commands = np.zeros((problem.steps, width), np.int64)
     n_beams, done, interrupted = 1, t0, False
+    chunk = 1  # steps per kernel call: doubled while a call is quick, so progress and Ctrl-C stay prompt
     try:
-        for t in range(t0, problem.steps):
-            horizon = max(0, min(lookahead, problem.steps - t - 1))
-            kept, cand_parent, cand_cmd, cand_score, perm = beam_step(
-                states, prev, n_beams, horizon, random_ties, prm, *rules.kernel_args, RANDOM_CHILDREN, binom, rng,
-                scratch, child_cmd, child_score, next_states, parents[t], commands[t], cand_parent, cand_cmd,
-                cand_score, perm)
-            if kept == 0:
-                break
-            n_beams, done = kept, t + 1
+        while done < problem.steps:
+            started = time.perf_counter()
+            n_beams, reached, cand_parent, cand_cmd, cand_score, perm = beam_steps(
+                states, prev, n_beams, done, min(problem.steps, done + chunk), problem.steps, lookahead, random_ties,
+                prm, *rules.kernel_args, RANDOM_CHILDREN, binom, rng, scratch, child_cmd, child_score, next_states,
+                parents, commands, cand_parent, cand_cmd, cand_score, perm)
+            stuck = reached < min(problem.steps, done + chunk)
+            done = reached
             if progress is not None:
                 progress(done, problem.steps)
+            if stuck:
+                break
+            if time.perf_counter() - started < CHUNK_SECONDS:
+                chunk *= 2
     except KeyboardInterrupt:
         interrupted = True
     return _best_sequence(commands, parents, t0, done), interrupted
@@ -184,8 +215,8 @@ def _plan(problem, name, settings, width, lookahead, random_ties, seed, progress
     else:  # the world's draws are walker.commands.toggle_draws': `walker simulate --seed` replays the run
         model, execute_planned, execute_real = executors(problem, seed)
         commands, interrupted, extras["replans"] = closed_loop(
-            problem, lambda state, prev, t: _search(problem, width, lookahead, random_ties, rng, None,
-                                                    (state, prev, t, model)),
+            problem, lambda state, prev, t: _search(replan_problem(problem, t), width, lookahead, random_ties, rng,
+                                                    None, (state, prev, t, model)),
             execute_planned, execute_real, progress)
     elapsed = time.perf_counter() - t0
     return execute(problem, name, settings, commands, seed, elapsed, {"interrupted": interrupted, **extras})

@@ -42,8 +42,46 @@ def warm_up(names) -> None:
         _WARM.add(name)
 
 
-def _init_worker(names) -> None:
+class CellsLost(RuntimeError):
+    """The cells could not all be run: the Dask scheduler went away, or the cluster's workers run
+    other code; the message says which."""
+
+
+def _die_with(parent: int) -> None:
+    """End this worker process as soon as the process ``parent`` (the one that ran the cells) is
+    gone, however it ended: a SIGKILLed ``walker sweep`` leaves no worker behind. A worker of the
+    forkserver is the forkserver's child, so the kernel's parent-death signal (``PR_SET_PDEATHSIG``)
+    would watch the wrong process; a thread waits on the parent's pidfd instead (Linux >= 5.3), or
+    polls it once a second elsewhere."""
+    import select
+    import threading
+    import time
+
+    def watch():
+        try:
+            fd = os.pidfd_open(parent)
+        except (AttributeError, OSError):
+            fd = None
+        if fd is not None:
+            select.select([fd], [], [])  # readable once the process has ended
+        else:
+            while True:
+                try:
+                    os.kill(parent, 0)
+                except ProcessLookupError:
+                    break
+                except PermissionError:  # pragma: no cover - alive, someone else's
+                    pass
+                time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="walker-parent-watch", daemon=True).start()
+
+
+def _init_worker(names, parent: int | None = None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's business
+    if parent is not None:
+        _die_with(parent)
     warm_up(names)
 
 
@@ -52,6 +90,17 @@ def run_cell(planner: str, settings: dict, problem, seed) -> dict:
     plan = registry.get(planner).plan(problem, settings, seed)
     return {"distance_x": float(plan.distance_x), "search_seconds": float(plan.search_seconds),
             "legs": [int(v) for v in plan.legs], "interrupted": bool(plan.extras.get("interrupted", False))}
+
+
+def run_cells_or_fault(tasks: list[tuple], workers: int | None, on_done, scheduler, kept) -> bool:
+    """:func:`run_cells`, a lost cluster made a :class:`~walker.errors.WalkerFault` whose one line
+    ends with ``kept()`` (what the caller has saved) and how to resume."""
+    from walker.errors import WalkerFault
+
+    try:
+        return run_cells(tasks, workers, on_done, scheduler)
+    except CellsLost as exc:
+        raise WalkerFault(f"{exc}; {kept()}: run the same command again to resume") from None
 
 
 def _context():
@@ -116,7 +165,7 @@ def run_cells(tasks: list[tuple], workers: int | None, on_done, scheduler=None) 
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     pool = ProcessPoolExecutor(min(workers, len(tasks)), mp_context=_context(), initializer=_init_worker,
-                               initargs=(planners,))
+                               initargs=(planners, os.getpid()))
     interrupted = False
     try:
         pending = {pool.submit(run_cell, planner, settings, problem, seed): (i, key)
@@ -193,30 +242,104 @@ def connect(address: str):
     except (OSError, TimeoutError):
         raise WalkerInputError(f"--scheduler {address}: no Dask scheduler answered within {CONNECT_TIMEOUT_S} s "
                                "(is `dask scheduler` running there?)") from None
+    try:
+        check_cluster_code(client, address)
+    except BaseException:
+        client.close()
+        raise
     _CLIENTS[address] = client
     return client
 
 
+_IDENTITY: tuple[str, str] | None = None
+SCHEDULER_LOST_S = 10.0  # how long the scheduler may be unreachable mid-sweep before the sweep stops
+POLL_S = 0.5  # how often the client looks at its connection while it waits for cells
+
+
+def code_identity() -> tuple[str, str]:
+    """``(walker version, kernel source digest)`` of this process: two processes that agree run the
+    same model code (:func:`walker.kernel_cache.source_digest`), so their cells may share a CSV."""
+    global _IDENTITY
+    if _IDENTITY is None:
+        import walker
+        from walker.kernel_cache import source_digest
+
+        _IDENTITY = (walker.__version__, source_digest())
+    return _IDENTITY
+
+
+def check_cluster_code(client, address: str) -> None:
+    """Refuse a cluster whose workers run another walker version or other kernel sources."""
+    mine = code_identity()
+    theirs = client.run(code_identity)
+    for worker, identity in sorted(theirs.items()):
+        if tuple(identity) != mine:
+            raise WalkerInputError(f"--scheduler {address}: worker {worker} runs walker {identity[0]} with kernel "
+                                   f"digest {identity[1]}, this client walker {mine[0]} with {mine[1]}; its cells "
+                                   "would mix two codes in one file (install the same walker on every worker)")
+
+
 def _cluster_cell(planner: str, settings: dict, problem, seed, planners) -> dict:
-    """A cell on a Dask worker: the kernels are warmed once per worker process, untimed."""
+    """A cell on a Dask worker: the kernels are warmed once per worker process, untimed; the result
+    says which code made it (a worker that joined after the check may run another)."""
     warm_up(planners)
-    return run_cell(planner, settings, problem, seed)
+    return dict(run_cell(planner, settings, problem, seed), code=code_identity())
 
 
 def _run_on_cluster(client, tasks: list[tuple], on_done) -> bool:
-    from distributed import as_completed
+    """Run the cells on the cluster; a worker that dies is replaced by Dask (its cells run again,
+    each handed over once), a scheduler unreachable for :data:`SCHEDULER_LOST_S` stops the run
+    (:class:`CellsLost`), having handed over every cell that finished."""
+    import time
+
+    from distributed import wait
 
     planners = sorted({t[1] for t in tasks})
-    futures = {client.submit(_cluster_cell, planner, settings, problem, seed, planners, pure=False): (i, key)
+    address = client.scheduler.address if client.scheduler is not None else "?"
+    mine = code_identity()
+    pending = {client.submit(_cluster_cell, planner, settings, problem, seed, planners, pure=False): (i, key)
                for i, (key, planner, settings, problem, seed) in enumerate(tasks)}
+    futures = list(pending)
+    lost_since = None
     try:
-        for batch in as_completed(futures, loop=client.loop).batches():
-            for fut in sorted(batch, key=lambda f: futures[f][0]):  # a fixed order within one wake-up
-                on_done(futures[fut][1], fut.result())
+        while pending:
+            try:
+                with client.as_current():  # distributed.wait finds its client as the current one
+                    done, _ = wait(list(pending), timeout=POLL_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                done = set()
+            for fut in sorted(done, key=lambda f: pending[f][0]):  # a fixed order within one wake-up
+                if fut.status == "error":
+                    fut.result()  # the planner's own error: raised here
+                if fut.status != "finished":
+                    continue  # lost with the scheduler: counted below
+                try:
+                    res = fut.result()  # fetched through the scheduler
+                except OSError as exc:  # distributed's CommClosedError: the scheduler went away meanwhile
+                    raise CellsLost(f"the Dask scheduler {address} stopped answering ({exc})") from None
+                _, key = pending.pop(fut)
+                code = tuple(res.pop("code"))
+                if code != mine:
+                    raise CellsLost(f"a Dask worker of {address} runs walker {code[0]} with kernel digest {code[1]}, "
+                                    f"this client {mine[0]} with {mine[1]}; stopped rather than mix two codes")
+                on_done(key, res)
+            if client.status == "running" and not any(f.status in ("lost", "cancelled") for f in pending):
+                lost_since = None
+            elif lost_since is None:
+                lost_since = time.monotonic()
+            elif time.monotonic() - lost_since > SCHEDULER_LOST_S:
+                raise CellsLost(f"the Dask scheduler {address} stopped answering ({SCHEDULER_LOST_S:g} s)")
     except KeyboardInterrupt:
-        client.cancel(list(futures))
+        _cancel(client, futures)
         return True
     except BaseException:
-        client.cancel(list(futures))
+        _cancel(client, futures)
         raise
     return False
+
+
+def _cancel(client, futures) -> None:
+    try:
+        client.cancel(futures)
+    except Exception:  # the scheduler is gone already: nothing runs there to cancel
+        pass

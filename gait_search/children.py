@@ -5,7 +5,7 @@ rules are :mod:`walker.rules`. A planner that expands a state (beam, greedy, MCT
 widening) takes its children from :func:`children_into`:
 
 * while the legal set holds at most :data:`walker.rules.ENUMERATE_MAX_COMMANDS` commands (its size
-  is :func:`walker.rules.legal_size_weights`' total, counted without listing it), every legal command
+  is :func:`walker.rules.legal_count`' total, counted without listing it), every legal command
   is a child, in the order of :func:`walker.rules.legal_commands_into` (by size, then leg order: with
   one leg per step, the legal legs in leg order);
 * past that, the children are sampled (:func:`sampled_commands_into`): every legal command of at
@@ -110,7 +110,7 @@ def draw_legal_command(gait_state, n, previous_command, min_attached, no_repeat,
                        rng):
     """A uniform legal command: the one of rank ``floor(u * total)`` in the order of
     :func:`walker.rules.legal_commands_into`, ``total`` (> 0) being the size of the legal set
-    (:func:`walker.rules.legal_size_weights`); one uniform from ``rng`` (module docstring)."""
+    (:func:`walker.rules.legal_count`); one uniform from ``rng`` (module docstring)."""
     allowed = rules.allowed_legs(n, previous_command, no_repeat)
     attached = n - rules.popcount(gait_state)
     n_release, n_attach = rules.popcount(allowed & ~gait_state), rules.popcount(allowed & gait_state)
@@ -151,9 +151,7 @@ def draw_legal_command(gait_state, n, previous_command, min_attached, no_repeat,
 def random_legal_command(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom, rng):
     """A command drawn uniformly from the legal set (:func:`draw_legal_command`), or
     ``NO_LEGAL_COMMAND`` (nothing drawn) when none is legal."""
-    cum = np.empty((n + 1) * (n + 1))
-    total = rules.legal_size_weights(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty,
-                                     binom, cum)
+    total = rules.legal_count(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom)
     if total == 0.0:
         return np.int64(NO_LEGAL_COMMAND)
     return draw_legal_command(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, total,
@@ -189,9 +187,7 @@ def sampled_commands_into(s, previous_command, min_attached, no_repeat, max_legs
     if not rules.command_legal(g, n, np.int64(0), previous_command, min_attached, no_repeat, max_legs, allow_empty):
         out[0] = out[count - 1]  # the empty command is no child here: the last one takes its place
         count -= 1
-    cum = np.empty((n + 1) * (n + 1))
-    total = rules.legal_size_weights(g, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom,
-                                     cum)
+    total = rules.legal_count(g, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom)
     if total > 0.0:
         for _ in range(n_random):
             out[count] = draw_legal_command(g, n, previous_command, min_attached, no_repeat, max_legs, allow_empty,
@@ -210,9 +206,7 @@ def children_into(s, previous_command, min_attached, no_repeat, max_legs, allow_
     many (``out`` holds :func:`max_children`). ``scores`` is scratch for the sampling."""
     n = n_cirri_of(s.shape[0])
     g = gait_state_of(s)
-    cum = np.empty((n + 1) * (n + 1))
-    total = rules.legal_size_weights(g, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom,
-                                     cum)
+    total = rules.legal_count(g, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom)
     if total <= ENUMERATE_MAX_COMMANDS:
         return rules.legal_commands_into(g, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, out)
     return sampled_commands_into(s, previous_command, min_attached, no_repeat, max_legs, allow_empty, n_random, binom,

@@ -9,8 +9,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from dataclasses import replace
+
 from walker.commands import ToggleStream
-from gait_search.domain import Problem, domain_execute
+from gait_search.domain import LAG, Problem, domain_execute
+
+REPLAN_WINDOW = 100  # commands a windowed re-plan looks ahead
+REPLAN_MARGIN = LAG  # its last commands, which saw a clipped lookahead: planned again, not executed
+
+
+def replan_problem(problem: Problem, done: int) -> Problem:
+    """``problem`` cut to the re-plan window after ``done`` commands (the whole rest when it fits)."""
+    return replace(problem, steps=min(problem.steps, done + REPLAN_WINDOW))
 
 
 def closed_loop(problem: Problem, search, execute_planned, execute_real, progress=None):
@@ -32,6 +42,8 @@ def closed_loop(problem: Problem, search, execute_planned, execute_real, progres
                 replans += 1
                 if stopped or len(plan) == 0:
                     break
+                if len(taken) + len(plan) < problem.steps:  # a window short of the horizon: drop its edge
+                    plan = plan[:max(1, len(plan) - REPLAN_MARGIN)]
             command, plan = int(plan[0]), plan[1:]
             expected = state.copy()
             execute_planned(expected, command)

@@ -76,11 +76,11 @@ def domain_is_legal(s, command, previous_command, min_attached, no_repeat, max_l
 
 
 @njit(cache=True, inline="always")
-def domain_legal_count(s, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom, cum):
+def domain_legal_count(s, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom):
     """How many commands are legal at ``s``, counted without listing them
-    (:func:`walker.rules.legal_size_weights`; ``binom`` its table, ``cum`` its (N+1)^2 scratch)."""
-    return rules.legal_size_weights(physics.gait_state_of(s), domain_n_legs(s), previous_command, min_attached,
-                                    no_repeat, max_legs, allow_empty, binom, cum)
+    (:func:`walker.rules.legal_count`; ``binom`` its table)."""
+    return rules.legal_count(physics.gait_state_of(s), domain_n_legs(s), previous_command, min_attached, no_repeat,
+                             max_legs, allow_empty, binom)
 
 
 @njit(cache=True, inline="always")
@@ -108,7 +108,9 @@ class Problem:
     """A gait-search problem: layout, physics, rules and horizon, bound to kernel arrays.
 
     Attributes:
-        geometry, params, rules: the walker and the gait rules planners must obey.
+        geometry: the layout of the cirri (:class:`walker.geometry.Geometry`).
+        params: the physics (:class:`walker.params.WalkerParams`).
+        rules: the gait rules every command must obey (:class:`walker.gait.GaitRules`).
         steps: horizon T (number of commands); the objective is ``c.x(T) - c.x(0)``.
         previous_command: the command given just before the first step (``NO_COMMAND``: none); the
             no-repeat rule holds against it, so a planner asked to go on from the middle of a walk

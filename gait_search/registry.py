@@ -40,7 +40,8 @@ class Planner:
         summary: one line for ``walker --help`` and the command's help.
         config: the settings dataclass.
         run: ``"module:function"``; the function is ``f(problem, config, seed, progress) -> Plan``.
-        label: result-folder label from the settings and the problem (``mcts_<label>_steps20_seed0``).
+        label: result-folder label from the settings and the problem
+            (``mcts_larson14_k1_<label>_steps20_seed0``, :func:`gait_search.naming.folder_name`).
         command: whether the CLI offers it as ``walker NAME`` (the DQN has its own commands).
         warm_up: small settings that load every kernel the planner uses (sweeps call it in each worker).
     """

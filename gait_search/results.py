@@ -3,7 +3,8 @@
 A result folder holds ``result.json``, ``sequence.txt``, ``coordinates.csv``, ``analysis.json``,
 ``trajectory.png``, ``gait_diagram.png`` and ``animation.gif``. The data files come first, so a run
 interrupted while its animation renders keeps them. Every file is written atomically
-(:mod:`walker.io`). For a given seed every file is byte-identical from run to run, except the
+(:mod:`walker.io`) and the folder is built whole, beside its place, then renamed into it
+(:mod:`walker.folders`; where it goes: :mod:`gait_search.out_dirs`). For a given seed every file is byte-identical from run to run, except the
 measured ``search_seconds`` in ``result.json``. ``result.json`` is self-contained (it embeds the
 layout), so any saved result can be replayed or re-rendered without the files that made it.
 """
@@ -26,52 +27,10 @@ from gait_search.analysis import analyze_plan
 from gait_search.plan import Plan
 from gait_search.reference import reference_record
 
-DEFAULT_OUTPUT_ROOT = Path("outputs")
+from gait_search.out_dirs import (DEFAULT_OUTPUT_ROOT, RESULT_FILES, check_creatable, clear_leftover,  # noqa: F401
+                                  prepare_out_dir, replaces, write_beside)
 RESULT_KEYS = ("distance_x", "x", "y", "theta", "planner", "settings", "rules", "params", "geometry",
                "seed", "version", "search_seconds")
-
-# -- output folders -----------------------------------------------------------------------------
-
-def prepare_out_dir(out: str | Path | None, default_name: str, overwrite: bool = False,
-                    marker: str = "result.json") -> Path:
-    """The folder a run will write into; never one that already holds a previous run.
-
-    The folder is *not* created: the writers (:mod:`walker.io`) create it with the first file, so
-    a command that fails before it has anything to save leaves nothing behind. With ``out=None``
-    the folder is ``outputs/<default_name>``, suffixed ``-2``, ``-3``, ... if taken. An explicit
-    ``out`` that already holds ``marker`` is refused unless ``overwrite``; one that could not be
-    created (under a file, or a read-only folder) is refused now, not after the run.
-    """
-    if out is None:
-        base = DEFAULT_OUTPUT_ROOT / default_name
-        path, k = base, 1
-        while (path / marker).exists():
-            k += 1
-            path = base.with_name(f"{base.name}-{k}")
-    else:
-        path = Path(out)
-        if path.exists() and not path.is_dir():
-            raise WalkerInputError(f"--out {path}: exists and is not a folder")
-        if (path / marker).exists() and not overwrite:
-            raise WalkerInputError(f"--out {path}: already holds a previous run ({marker}); "
-                                   "choose another folder or pass --overwrite")
-    check_creatable(path, "--out")
-    return path
-
-
-def check_creatable(path: Path, option: str) -> None:
-    """Refuse ``path`` now if a folder could not be created there later (a file on the way, or a
-    read-only parent)."""
-    import os
-
-    existing = path
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir():
-        raise WalkerInputError(f"{option} {path}: cannot create folder ({existing} is a file)")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise WalkerInputError(f"{option} {path}: cannot create folder ({existing} is not writable)")
-
 
 # -- sequence.txt (the study's format) -------------------------------------------------------------
 
@@ -130,15 +89,20 @@ def parse_sequence(text: str, source: str = "sequence.txt") -> dict:
 
 # -- coordinates.csv -------------------------------------------------------------------------------
 
+COMMAND_COLUMN = "command_into_row"  # coordinates.csv's last column: the command that led into the row
+
+
 def format_coordinates_csv(legs, x, y, theta, gait_states, commands=None, n: int | None = None) -> str:
-    """One row per state t = 0..T: ``step, x, y, theta, gait_state, commanded_leg`` (the leg of step t;
-    0 on row 0). Coordinates are absolute, at full precision. With joint ``commands`` (bitmasks of
-    ``n`` cirri) the last column is ``command`` instead: the legs of step t joined by ``+``
-    (``1+2+5``), ``0`` for none and on row 0."""
-    last = "commanded_leg" if commands is None else "command"
+    """One row per state t = 0..T: ``step, x, y, theta, gait_state, command_into_row``.
+
+    Row t is the state after step t, and its last column is the command of step t, the one that
+    led *into* that row (``sequence.txt`` pairs a state with the command *after* it): a 1-based
+    leg (``10``), or with joint ``commands`` (bitmasks of ``n`` cirri) the legs joined by ``+``
+    (``1+2+5``); ``0`` for the empty command and on row 0. Coordinates are absolute, at full
+    precision."""
     cells = [str(int(v)) for v in legs] if commands is None else \
         ["+".join(map(str, command_legs(int(c), n))) or "0" for c in commands]
-    rows = [f"step,x,y,theta,gait_state,{last}"]
+    rows = [f"step,x,y,theta,gait_state,{COMMAND_COLUMN}"]
     for t in range(len(x)):
         what = cells[t - 1] if t > 0 else "0"
         rows.append(f"{t},{float(x[t])!r},{float(y[t])!r},{float(theta[t])!r},{int(gait_states[t])},{what}")
@@ -193,8 +157,14 @@ def result_commands(result: dict, n: int, source: str = "result.json") -> list[i
 
 
 def result_path(path: str | Path) -> Path:
-    """``path`` itself, or the ``result.json`` inside it when it is a result folder."""
+    """``path`` itself, or the ``result.json`` inside it when it is a result folder; the unfinished
+    folder of a killed run (``.NAME.partial``, :mod:`walker.folders`) is refused."""
+    from walker.folders import is_partial
+
     path = Path(path)
+    if is_partial(path.absolute()):
+        raise WalkerInputError(f"{path}: is the unfinished folder of a run that was killed (or is still "
+                               "running), not a result")
     return path / "result.json" if path.is_dir() else path
 
 
@@ -222,20 +192,23 @@ def replay_result(path: str | Path):
         states = simulate_commands(commands, geometry, params, seed=result["seed"])
     except WalkerInputError as exc:
         raise WalkerInputError(f"{path}: {exc}") from None
-    stored = np.asarray(result["x"], dtype=np.float64)
-    if stored.shape[0] != states.shape[0]:
-        raise WalkerInputError(f"{path}: 'x' holds {stored.shape[0]} values but the {len(commands)} commands "
-                               f"give {states.shape[0]} states")
-    replayed = states[:, 0]
-    err = np.abs(replayed - stored)
-    tol = 1e-9 * np.maximum(1.0, np.abs(stored))
-    if not np.all(err <= tol):
-        t = int(np.argmax(err - tol))
-        raise WalkerInputError(f"{path}: replaying the legs does not reproduce the stored x (at step {t} "
-                               f"x is {float(replayed[t])!r}, the file says {float(stored[t])!r}); the file was made "
-                               "by another model")
-    if not np.isfinite(replayed).all():
-        raise WalkerInputError(f"{path}: the replayed trajectory is not finite")
+    from walker.layout import CX, CY, THETA
+
+    for key, column in (("x", CX), ("y", CY), ("theta", THETA)):
+        stored = np.asarray(result[key], dtype=np.float64)
+        if stored.shape[0] != states.shape[0]:
+            raise WalkerInputError(f"{path}: {key!r} holds {stored.shape[0]} values but the {len(commands)} commands "
+                                   f"give {states.shape[0]} states")
+        replayed = states[:, column]
+        if not np.isfinite(replayed).all():
+            raise WalkerInputError(f"{path}: the replayed trajectory is not finite")
+        err = np.abs(replayed - stored)
+        tol = 1e-9 * np.maximum(1.0, np.abs(stored))
+        if not np.all(err <= tol):  # a NaN in the file fails here too
+            t = int(np.argmax(np.where(np.isnan(err), np.inf, err - tol)))
+            raise WalkerInputError(f"{path}: replaying the commands does not reproduce the stored {key} (at step {t} "
+                                   f"{key} is {float(replayed[t])!r}, the file says {float(stored[t])!r}); the file "
+                                   "was edited, or made by another model")
     return result, geometry, params, states
 
 
@@ -314,14 +287,28 @@ class WriteInterrupted(KeyboardInterrupt):
 
 
 def write_plan(plan: Plan, out_dir: str | Path, *, animation: bool = True, fps: int = 10,
-               beam_best: float | None = None, progress=None) -> dict[str, Path]:
+               beam_best: float | None = None, progress=None, frames=None) -> dict[str, Path]:
     """Write the whole result folder of ``plan``; returns the paths written, by kind.
 
-    ``progress(i, total)`` is called while the animation renders. On Ctrl-C the files already
-    written stay, ``result.json`` is rewritten to say so (``interrupted: true`` and
-    ``missing_files``), and :class:`WriteInterrupted` is raised.
+    ``progress(i, total)`` is called while the animation renders; ``frames`` (``"A:B"``) the
+    steps the pictures show (:func:`walker.render.canvas.frame_window`: by default all, or the last
+    200 of a longer walk). The folder is built in a hidden
+    sibling and renamed into place when whole (:func:`walker.folders.building`); with
+    ``--overwrite`` it replaces the previous run atomically, so it holds this run's files only.
+    On Ctrl-C the files already written are put in place, ``result.json`` rewritten to say so
+    (``interrupted: true`` and ``missing_files``), and :class:`WriteInterrupted` is raised.
     """
-    out = Path(out_dir)
+    from walker import folders
+
+    final = Path(out_dir)
+    try:
+        with folders.building(final, replaces(final), stale=RESULT_FILES) as out:
+            return _write_plan_files(plan, out, final, animation, fps, beam_best, progress, frames)
+    finally:
+        folders.release(final)
+
+
+def _write_plan_files(plan: Plan, out: Path, final: Path, animation: bool, fps: int, beam_best, progress, frames=None):
     traj = plan.trajectory
     record = plan_record(plan, beam_best)
     joint = None if plan_one_leg(plan) is not None else plan_commands(plan)  # None: the one-leg files
@@ -337,7 +324,7 @@ def write_plan(plan: Plan, out_dir: str | Path, *, animation: bool = True, fps: 
                                              format_coordinates_csv(plan.legs, traj.x, traj.y, traj.theta,
                                                                     record["gait_states"], joint, plan.problem.n_cirri))
         paths["analysis"] = io.write_json(out / "analysis.json", analyze_plan(plan))
-        draw_plan(plan, out, animation=animation, fps=fps, progress=progress, written=paths)
+        draw_plan(plan, out, animation=animation, fps=fps, progress=progress, written=paths, frames=frames)
     except KeyboardInterrupt:
         done = {path.name for path in paths.values()}
         kept = [name for name in planned if name in done]
@@ -345,14 +332,15 @@ def write_plan(plan: Plan, out_dir: str | Path, *, animation: bool = True, fps: 
         if "result.json" in kept:
             record.update(interrupted=True, missing_files=missing)
             io.write_json(out / "result.json", record)
-        raise WriteInterrupted(out, kept, missing) from None
-    return paths
+        raise WriteInterrupted(final, kept, missing) from None
+    return {kind: final / path.name for kind, path in paths.items()}
 
 
 def draw_plan(plan: Plan, out: Path, *, animation: bool = True, fps: int = 10, progress=None,
-              written: dict | None = None) -> dict[str, Path]:
+              written: dict | None = None, frames=None) -> dict[str, Path]:
     """The pictures of a plan: trajectory, gait diagram and (optionally) the animation, added to
-    ``written`` (and returned) one by one, so an interrupted caller knows which exist."""
+    ``written`` (and returned) one by one, so an interrupted caller knows which exist; all three
+    show the steps ``frames`` (default: all, or the last 200 of a longer walk)."""
     from walker import render
     from walker.commands import simulate_commands
 
@@ -363,17 +351,29 @@ def draw_plan(plan: Plan, out: Path, *, animation: bool = True, fps: int = 10, p
         drawn = {"legs": plan.legs}
     else:
         drawn = {"commands": commands_as_lists(plan.commands, problem.n_cirri)}
-    title = result_title(plan.planner, len(plan.legs), plan.distance_x)
+    title = result_title(plan.planner, len(plan.legs), plan.distance_x, problem.geometry.name, problem.rules.max_legs)
     paths["trajectory"] = render.save_trajectory_png(states, problem.geometry, out / "trajectory.png",
-                                                     title=title, **drawn)
+                                                     title=title, frames=frames, **drawn)
     paths["gait_diagram"] = render.save_gait_diagram(plan.trajectory.modes, out / "gait_diagram.png",
-                                                     geometry=problem.geometry, title=title, **drawn)
+                                                     geometry=problem.geometry, title=title, frames=frames, **drawn)
     if animation:
         paths["animation"] = render.save_animation(states, problem.geometry, out / "animation.gif", fps=fps,
-                                                   title=title, progress=progress, **drawn)
+                                                   title=title, progress=progress, frames=frames, **drawn)
     return paths
 
 
-def result_title(planner: str, steps: int, distance_x: float) -> str:
-    """The title of a result's pictures (the planner's own and ``walker render``'s): one place."""
-    return f"{planner}: {steps} steps, distance {distance_x:.4f}"
+def result_title(planner: str, steps: int, distance_x: float, layout: str, max_legs: int) -> str:
+    """The title of a result's pictures (the planner's own, ``walker render``'s and ``walker view``'s):
+    the planner, the problem (layout and leg cap) and the outcome,
+    ``mcts on larson14, 1 cirrus per step: 20 steps, distance 2.6440``."""
+    from gait_search.naming import problem_phrase
+
+    return f"{planner} on {problem_phrase(layout, max_legs)}: {steps} steps, distance {distance_x:.4f}"
+
+
+def record_title(record: dict, steps: int, distance_x: float) -> str:
+    """:func:`result_title` of a loaded ``result.json`` (files older than joint commands have no
+    ``max_legs``: they are one leg per step)."""
+    layout = (record.get("geometry") or {}).get("name", "custom")
+    max_legs = int((record.get("rules") or {}).get("max_legs", 1))
+    return result_title(record["planner"], steps, distance_x, layout, max_legs)

@@ -20,7 +20,7 @@ from walker.physics import gait_state_of
 from gait_search.domain import NO_COMMAND, Problem
 from gait_search.mcts import MCTSConfig, mcts_plan
 from gait_search.mcts.driver import INCUMBENT_STREAM, SearchTree, scratch_for, settings_for, value_args
-from gait_search.mcts.incumbent import UNPLANNED, complete_plan
+from gait_search.mcts.incumbent import COMPLETION_WINDOW, UNPLANNED, complete_plan
 from gait_search.mcts.search import simulate as run_simulations
 from gait_search.plan import execute
 from gait_search.reference import BEST_KNOWN
@@ -72,8 +72,10 @@ def _completed(problem, commands0, seed=0):
     """complete_plan from the initial state: (commands played, their return)."""
     plan = np.array(commands0, np.int64)
     cfg, scratch, _ = _kernel_args(problem)
-    value = complete_plan(problem.initial_state(), 0, NO_COMMAND, plan, problem.steps, problem.kernel_params(), cfg,
-                          make_rng(seed, INCUMBENT_STREAM), scratch)
+    state = problem.initial_state()
+    rings = np.empty((COMPLETION_WINDOW + 1, state.shape[0])), np.empty(COMPLETION_WINDOW + 1)  # (its trace)
+    value = complete_plan(state, 0, NO_COMMAND, plan, problem.steps, problem.kernel_params(), cfg,
+                          make_rng(seed, INCUMBENT_STREAM), scratch, *rings, np.zeros(1, np.int64))
     return plan, value
 
 
@@ -203,7 +205,7 @@ def test_a_planner_setting_sweep_keeps_every_model_column():
     header = sweep_columns("mcts", names, "depth", WalkerParams(), GaitRules())
     assert header == (["depth", "seed", "distance_x", "search_seconds", "planner"] + names[1:]
                       + ["geometry", "geometry_digest"] + [f.name for f in fields(WalkerParams)]
-                      + list(GaitRules().to_dict()))
+                      + list(GaitRules().to_dict()) + ["row_check"])
 
 
 def test_walker_sweep_varies_p_switch_for_any_planner(cli, tmp_path):

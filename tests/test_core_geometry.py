@@ -71,11 +71,12 @@ def test_extreme_sizes_load_and_simulate(tmp_path, cli, n):
     assert traj.gait_states[1] == 1 << (n - 1)  # leg 1 is the most significant bit
     assert traj.gait_states[2] == (1 << (n - 1)) | 1
     assert np.all(np.isfinite(traj.x)) and traj.x[3] != traj.x[0]  # a command moves the cell two steps later
-    rc, out, err = cli("simulate", "--geometry", path, "--legs", ",".join(map(str, legs)), "--format", "json")
+    rc, out, err = cli("simulate", "--geometry", path, "--legs", ",".join(map(str, legs)), "--format", "json",
+                       "--allow-unstable")  # the default eta is unstable at 63 cirri (63·2/20 >= 2)
     assert rc == 0, err
     data = json.loads(out)
     assert data["x"] == traj.x.tolist() and data["modes"] == traj.modes.tolist()
-    rc, out, err = cli("simulate", "--geometry", path, "--legs", str(n + 1))
+    rc, out, err = cli("simulate", "--geometry", path, "--legs", str(n + 1), "--allow-unstable")
     line = assert_one_line_error(rc, out, err)
     assert f"leg {n + 1}" in line and f"1..{n}" in line
 

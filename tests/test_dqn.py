@@ -430,7 +430,7 @@ def test_every_option_is_honoured_at_every_cap_and_the_folder_names_the_real_epi
     fast = ["--max-steps", "2", "--eval-steps", "3", "--no-animation", "--max-legs", "14"]
     assert cli("train-dqn", *fast, "--hidden", "128,128", "--eval-every", "10")[0] == 0
     (run,) = (tmp_path / "outputs").iterdir()
-    assert run.name == "dqn_episodes200_seed0"  # the several-legs default, trained in full
+    assert run.name == "dqn_larson14_k14_episodes200_seed0"  # the several-legs default, trained in full
     meta = load_model(run / "model.pt").meta
     assert meta["config"]["hidden"] == [128, 128] and meta["config"]["eval_every"] == 10
     assert meta["config"]["max_steps"] == 2 and meta["episodes_done"] == 200

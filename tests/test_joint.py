@@ -60,8 +60,7 @@ def test_the_rule_kernels_agree_with_the_brute_force_rules(case, keys):
     out = np.empty(1 << n, np.int64)
     count = rules.legal_commands_into(g, n, previous, *args, out)
     assert out[:count].tolist() == brute_order(n, legal)
-    cum = np.empty((n + 1) ** 2)
-    assert rules.legal_size_weights(g, n, previous, *args, rules.binomial_table(n), cum) == len(legal)
+    assert rules.legal_count(g, n, previous, *args, rules.binomial_table(n)) == len(legal)
     mask = np.empty(n, np.bool_)
     singles = [brute_legal(g, 1 << (n - 1 - i), previous, n, *args) for i in range(n)]
     assert rules.one_leg_mask_into(g, n, previous, *args, mask) == sum(singles) and mask.tolist() == singles

@@ -115,7 +115,7 @@ def test_joint_result_files(tmp_path):
     assert "Action: leg5+leg6+leg7" in (tmp_path / "sequence.txt").read_text()
     assert "Action: none" in (tmp_path / "sequence.txt").read_text()
     rows = (tmp_path / "coordinates.csv").read_text().splitlines()
-    assert rows[0].endswith(",command") and rows[1].endswith(",0") and rows[2].endswith(",5+6+7")
+    assert rows[0].endswith(",command_into_row") and rows[1].endswith(",0") and rows[2].endswith(",5+6+7")
     assert rows[4].endswith(",0")
     result, _g, _p, states = replay_result(tmp_path)
     assert np.array_equal(states[:, 0], plan.trajectory.x)
@@ -149,17 +149,17 @@ def test_tampered_joint_result_is_refused(tmp_path, cli):
 
 def test_a_plan_of_one_leg_per_step_writes_the_one_leg_files(tmp_path):
     """The format rule: a plan whose every command is one leg, at any cap, writes the one-leg files
-    (``legs`` in result.json, ``Action: legK``, a ``commanded_leg`` column, no ``cycle_commands``)."""
+    (``legs`` in result.json, ``Action: legK``, single legs in ``command_into_row``, no ``cycle_commands``)."""
     legs = [12, 3, 2, 14, 5, 6, 7, 8] * 3
     commands = [legs_mask([k], N) for k in legs]
     one = execute(Problem.make(len(legs)), "beam", {}, commands, 0, 0.0)
     capped = execute(Problem.make(len(legs), rules=GaitRules(max_legs=14)), "beam", {}, commands, 0, 0.0)
     write_plan(one, tmp_path / "one", animation=False)
     write_plan(capped, tmp_path / "capped", animation=False)
-    for name in ("sequence.txt", "coordinates.csv", "analysis.json", "gait_diagram.png"):
+    for name in ("sequence.txt", "coordinates.csv", "analysis.json"):  # (the pictures' titles name the cap)
         assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "capped" / name).read_bytes(), name
     assert "Action: leg12\n" in (tmp_path / "one" / "sequence.txt").read_text()
-    assert (tmp_path / "one" / "coordinates.csv").read_text().splitlines()[0].endswith(",commanded_leg")
+    assert (tmp_path / "one" / "coordinates.csv").read_text().splitlines()[0].endswith(",command_into_row")
     analysis = json.loads((tmp_path / "one" / "analysis.json").read_text())
     assert "cycle_commands" not in analysis and analysis["cycle_legs"]
     record = json.loads((tmp_path / "one" / "result.json").read_text())

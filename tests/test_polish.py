@@ -90,18 +90,20 @@ def test_replay_mismatch_speaks_numbers_not_reprs(cli, in_tmp):
     assert "np.float64" not in line and "another model" in line
 
 
-def test_unstable_parameters_warn_in_one_line(cli):
+def test_unstable_parameters_are_refused_unless_allowed(cli):
     from walker.params import WalkerParams
 
     assert WalkerParams().instability(14) is None  # the study's: 14 * 2 / 20 = 1.4
     assert WalkerParams(spring_constant=3.0).stability_ratio(14) == pytest.approx(2.1)
-    rc, out, err = cli("simulate", "--legs", "1", "--spring-constant", "3", "--format", "json")
+    line = assert_one_line_error(*cli("simulate", "--legs", "1", "--spring-constant", "3", "--format", "json"))
+    assert "2.1" in line and "eta > N·k/2 = 21" in line and "--allow-unstable" in line
+    rc, out, err = cli("simulate", "--legs", "1", "--spring-constant", "3", "--format", "json", "--allow-unstable")
     assert rc == 0 and json.loads(out)["legs"] == [1]
     assert err.count("\n") == 1 and err.startswith("walker: warning: unstable") and "2.1" in err
     rc, _, err = cli("simulate", "--legs", "1", "--format", "json")
     assert rc == 0 and err == ""
     # an input error prints its one line alone: the warning would only distract from it
-    line = assert_one_line_error(*cli("simulate", "--legs", "99", "--spring-constant", "3"))
+    line = assert_one_line_error(*cli("simulate", "--legs", "99", "--spring-constant", "3", "--allow-unstable"))
     assert "leg 99" in line
 
 

@@ -232,3 +232,56 @@ def test_version_option_prints_the_package_version(cli):
     rc, out, err = cli("--version")
     assert (rc, err) == (0, "")
     assert out == f"walker {package_version()}\n"
+
+
+# -- the README and the pages: for a newcomer ------------------------------------------------------------------
+
+INTERNAL_WORDS = re.compile(r"\b(?:this|last|next|previous) round\b|\brounds?\b|\bissues?\b", re.I)
+A_TIME = re.compile(r"\b\d+(?:\.\d+)?\s?(?:ms|µs|s)\b")
+A_DATE_OR_RATIO = re.compile(r"\b20\d\d-\d\d-\d\d\b|\b(?:January|February|March|April|May|June|July|August|"
+                             r"September|October|November|December) 20\d\d\b|\d×|× the|\bratios?\b")
+PAGES = sorted((ROOT / "docs" / "pages").glob("*.md"))
+
+
+def _blocks(text: str) -> list[str]:
+    """Paragraphs, tables and code blocks, in order (a code block may hold blank lines)."""
+    blocks, current, fenced = [], [], False
+    for line in text.splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        if not line.strip() and not fenced:
+            if current:
+                blocks.append("\n".join(current))
+            current = []
+        else:
+            current.append(line)
+    return blocks + (["\n".join(current)] if current else [])
+
+
+def test_readme_is_short_and_free_of_internal_wording():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert 150 <= len(text.splitlines()) <= 200, len(text.splitlines())
+    for path in [ROOT / "README.md", *PAGES]:
+        if path.name == "changelog.md":  # the changelog page includes CHANGELOG.md, a record of its own
+            continue
+        found = INTERNAL_WORDS.findall(path.read_text(encoding="utf-8"))
+        assert not found, (path.name, found)
+    assert re.search(r"MP4[^\n]*imageio-ffmpeg", text), "the render line says what MP4 needs"
+
+
+@pytest.mark.parametrize("path", [ROOT / "README.md", *PAGES], ids=lambda p: p.name)
+def test_every_quoted_time_names_its_machine_and_date_or_is_a_ratio(path):
+    """A time stands in a paragraph or table that names when and where it was measured (or gives a
+    ratio), or in the one just before or after it (the note under a table, the line under a sample),
+    or under a page-wide note that does."""
+    text = path.read_text(encoding="utf-8")
+    if path.name == "changelog.md":
+        return
+    page_note = re.search(r'!!! note "Where the times come from"\n(?:    .*\n)+', text)
+    if page_note and A_DATE_OR_RATIO.search(page_note.group(0)):
+        return
+    blocks = _blocks(text)
+    for i, block in enumerate(blocks):
+        if A_TIME.search(block) and not block.startswith("```"):
+            near = "\n".join(blocks[max(i - 1, 0):i + 2])
+            assert A_DATE_OR_RATIO.search(near), (path.name, block[:200])

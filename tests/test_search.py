@@ -18,7 +18,6 @@ from gait_search.beam import beam_search, greedy_plan
 from gait_search.configs import GreedyConfig
 from gait_search.domain import Problem, domain_execute
 from gait_search.mcts import MCTSConfig, mcts_plan
-from gait_search.mcts import TIME_BUDGET_CHUNK
 from gait_search.mcts.driver import scratch_for, settings_for, value_args
 from gait_search.reference import BEST_KNOWN
 from gait_search.rng import make_rng
@@ -152,10 +151,9 @@ def test_time_budget_mode_searches_for_its_budget():
         assert plan.search_seconds >= 6 * budget  # (no upper bound: a loaded machine may pause any step)
         assert_obeys(plan, GaitRules())
     # the first step starts from a fresh tree: its visits are that step's simulations, which grow
-    # with the budget (in whole chunks of simulations between looks at the clock)
+    # with the budget (in chunks sized to end by the step's deadline: gait_search.mcts.driver.StepBudget)
     first = short.extras["root_visits"][0], long.extras["root_visits"][0]
     assert first[1] >= 2 * first[0] > 0
-    assert all(v % TIME_BUDGET_CHUNK == 0 for v in first)
 
 
 def test_ctrl_c_keeps_the_steps_taken():
@@ -311,7 +309,7 @@ def test_mcts_result_files_replay_parse_and_animate(tmp_path, capsys):
                                np.stack([traj.x - traj.x[0], traj.y - traj.y[0]], axis=1), atol=5e-7)
     # coordinates.csv has T+1 rows with the gait states
     rows = (out / "coordinates.csv").read_text().splitlines()
-    assert rows[0] == "step,x,y,theta,gait_state,commanded_leg" and len(rows) == 8 + 2
+    assert rows[0] == "step,x,y,theta,gait_state,command_into_row" and len(rows) == 8 + 2
     assert [int(r.split(",")[4]) for r in rows[1:]] == result["gait_states"]
     # the GIF has one frame per state: the start and one per step
     from PIL import Image
@@ -350,7 +348,7 @@ def test_default_output_folders_are_new_each_time(tmp_path, capsys, monkeypatch)
     for _ in range(2):
         assert _run(["greedy", "--steps", "5", "--no-animation"], capsys)[0] == 0
     folders = sorted(p.name for p in (tmp_path / "outputs").iterdir())
-    assert folders == ["greedy_lagged_steps5_seed0", "greedy_lagged_steps5_seed0-2"]
+    assert folders == ["greedy_larson14_k1_lagged_steps5_seed0", "greedy_larson14_k1_lagged_steps5_seed0-2"]
 
 
 @pytest.mark.parametrize("argv, needle", [

@@ -139,13 +139,39 @@ def _check_against_csv(browser, folder, index=0, ks=None):
         assert s["step"] == k
         assert (s["x"], s["y"], s["theta"]) == (float(row["x"]), float(row["y"]), float(row["theta"]))
         assert s["modes"] == decode(int(row["gait_state"]), n)
-        last = row.get("command", row.get("commanded_leg"))
+        last = row["command_into_row"]
         assert s["commanded"] == ([] if last == "0" else [int(v) for v in last.split("+")])
         drawn = browser.execute_script(f"return window.walkerView.cirri({index})")
         bases = np.column_stack([layout.block(states[k], layout.BASE_X, n), layout.block(states[k], layout.BASE_Y, n)])
         tips = np.column_stack([layout.block(states[k], layout.TIP_X, n), layout.block(states[k], layout.TIP_Y, n)])
         assert np.abs(np.array(drawn["bases"]) - bases).max() < 1e-9
         assert np.abs(np.array(drawn["tips"]) - tips).max() < 1e-9
+
+
+@pytest.mark.browser
+def test_command_rings_leave_the_cirrus_names_readable(browser, results, tmp_path):
+    from gait_search.web.view import write_view
+
+    page, _, _ = write_view([results["joint"]], tmp_path / "viewer.html")
+    T = _open(browser, page)
+    overlaps, ringed = browser.execute_script("""
+        const T = arguments[0]; let overlaps = [], ringed = 0;
+        for (let k = 1; k <= T; k++) {
+          window.walkerView.goto(k);
+          const rings = document.querySelectorAll('svg.cell circle[stroke-width="1.8"]');
+          const labels = document.querySelectorAll('svg.cell text.label');
+          rings.forEach((ring, i) => {
+            if (ring.getAttribute('visibility') !== 'visible') return;
+            ringed++;
+            const a = ring.getBoundingClientRect(), b = labels[i].getBoundingClientRect();
+            const cx = (a.left + a.right) / 2, cy = (a.top + a.bottom) / 2, r = (a.right - a.left) / 2;
+            const nx = Math.max(b.left, Math.min(cx, b.right)), ny = Math.max(b.top, Math.min(cy, b.bottom));
+            if (Math.hypot(nx - cx, ny - cy) < r) overlaps.push([k, i + 1]);  // the name's box meets the ring's disc
+          });
+        }
+        return [overlaps, ringed];""", T)
+    assert ringed > 0
+    assert overlaps == []
 
 
 @pytest.mark.browser

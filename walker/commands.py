@@ -1,10 +1,10 @@
-"""Joint commands: several cirri toggled in one step (SPEC "Joint commands").
+"""Joint commands: several cirri toggled in one step ([joint commands](../gait-rules.md#joint-commands)).
 
 A *command* is a set of legs, possibly empty, written as an N-bit mask with the gait state's
 convention (leg 1 the most significant bit), so a successful command takes gait state ``g`` to
-``g ^ command``. In step 5 every commanded leg toggles, in leg order, each with its own draw
-(success when ``u < p_switch``); in step 6 rule ``commanded`` tests every commanded cirrus. A
-one-leg command is exactly :func:`walker.physics.step_inplace`.
+``g ^ command``. In part 5 of [a step](../model.md#one-step) every commanded leg toggles, in leg
+order, each with its own draw (success when ``u < p_switch``); in part 6 rule ``commanded`` tests
+every commanded cirrus. A one-leg command is exactly :func:`walker.physics.step_inplace`.
 
 Draws: a step consumes one uniform per commanded leg, in leg order, and at least one (an empty
 or a one-leg command consumes exactly one). One-leg gaits therefore draw exactly what they
@@ -136,14 +136,14 @@ def one_leg_view(commands, n: int, allow_empty: bool = False) -> list[int] | Non
     return legs
 
 
-def step_legs(commands, n: int) -> list[int]:
+def step_legs(commands, n: int) -> np.ndarray:
     """The 1-based leg of each step whose command is exactly one leg, 0 for the others (several legs or
     none): the ``legs`` of a joint plan's :class:`walker.model.Trajectory`."""
-    out = []
-    for c in commands:
-        legs = command_legs(int(c), n)
-        out.append(legs[0] if len(legs) == 1 else 0)
-    return out
+    commands = np.asarray(commands, np.int64).reshape(-1)
+    one_leg = np.bitwise_count(commands) == 1
+    highest = np.zeros(commands.shape[0], np.int64)  # bit index of a one-leg command: leg = n - index
+    highest[one_leg] = np.log2(commands[one_leg]).astype(np.int64)  # exact for powers of two
+    return np.where(one_leg, n - highest, 0)
 
 
 def toggle_draws(p_switch: float, commands, rng) -> list:
@@ -154,16 +154,18 @@ def toggle_draws(p_switch: float, commands, rng) -> list:
     Drawn in one call, so the stream is the same whether a caller draws step by step or at once;
     with ``p_switch >= 1`` nothing is drawn and every uniform is zero.
     """
-    from walker.model import toggle_uniforms
-    from walker.rules import toggle_draw_count
+    flat, starts = _toggle_draws_flat(p_switch, commands, rng)
+    return [flat[starts[t]:starts[t + 1]] for t in range(len(starts) - 1)]
 
-    counts = [toggle_draw_count(int(c)) for c in commands]
-    flat = toggle_uniforms(rng, p_switch, sum(counts))
-    out, start = [], 0
-    for k in counts:
-        out.append(flat[start:start + k])
-        start += k
-    return out
+
+def _toggle_draws_flat(p_switch: float, commands, rng):
+    """:func:`toggle_draws` as one array and the (T+1,) offsets of each step's uniforms in it."""
+    from walker.model import toggle_uniforms
+
+    counts = np.maximum(1, np.bitwise_count(np.asarray(commands, np.int64).reshape(-1)))  # toggle_draw_count
+    starts = np.zeros(counts.shape[0] + 1, np.int64)
+    np.cumsum(counts, out=starts[1:])
+    return np.asarray(toggle_uniforms(rng, p_switch, int(starts[-1])), np.float64), starts
 
 
 class ToggleStream:
@@ -176,23 +178,21 @@ class ToggleStream:
     CHUNK = 4096  # uniforms drawn per refill
 
     def __init__(self, p_switch: float, rng):
+        from walker.model import toggle_uniforms
         from walker.rules import toggle_draw_count  # numba: loaded with the first planner, not at import
 
-        self.p_switch, self.rng, self._count = p_switch, rng, toggle_draw_count
+        self.p_switch, self.rng, self._count, self._uniforms = p_switch, rng, toggle_draw_count, toggle_uniforms
         self._buffer, self._used = np.zeros(0), 0
 
     def take(self, command: int) -> np.ndarray:
         """The uniforms of one step with ``command`` (:func:`walker.rules.toggle_draw_count` of them)."""
-        from walker.model import toggle_uniforms
-
-        k = int(self._count(int(command)))
-        if self._used + k > self._buffer.shape[0]:
-            rest = self._buffer[self._used:]
-            fresh = np.asarray(toggle_uniforms(self.rng, self.p_switch, max(self.CHUNK, k)), np.float64)
-            self._buffer, self._used = np.concatenate([rest, fresh]), 0
-        out = self._buffer[self._used:self._used + k]
-        self._used += k
-        return out
+        k = self._count(command)
+        used = self._used
+        if used + k > self._buffer.shape[0]:
+            fresh = np.asarray(self._uniforms(self.rng, self.p_switch, max(self.CHUNK, k)), np.float64)
+            self._buffer, used = np.concatenate([self._buffer[used:], fresh]), 0
+        self._used = used + k
+        return self._buffer[used:used + k]
 
 
 def simulate_commands(commands, geometry=None, params=None, seed=None):
@@ -201,20 +201,19 @@ def simulate_commands(commands, geometry=None, params=None, seed=None):
     No gait rules are applied (the simulator executes any command). With one-leg commands this
     gives exactly :func:`walker.model.simulate_states` of the same legs.
     """
-    import numpy as np
-
     from walker import physics
     from walker.model import Walker
 
     w = Walker(geometry, params, seed)
+    try:
+        commands = np.asarray(commands, np.int64).reshape(-1)
+    except OverflowError:
+        raise WalkerInputError(f"a command is not a set of legs 1..{w.n_cirri}") from None
     full = (1 << w.n_cirri) - 1
-    for c in commands:
-        if not 0 <= int(c) <= full:
-            raise WalkerInputError(f"command {c} is not a set of legs 1..{w.n_cirri}")
-    draws = toggle_draws(w.params.p_switch, commands, w.rng)
+    bad = (commands < 0) | (commands > full)
+    if bad.any():
+        raise WalkerInputError(f"command {int(commands[bad][0])} is not a set of legs 1..{w.n_cirri}")
+    draws, starts = _toggle_draws_flat(w.params.p_switch, commands, w.rng)
     out = np.empty((len(commands) + 1, w.state.shape[0]))
-    out[0] = w.state
-    for t, c in enumerate(commands):
-        physics.step_command_inplace(w.state, np.int64(c), draws[t], w.prm)
-        out[t + 1] = w.state
+    physics.walk_commands(w.state, commands, draws, starts, w.prm, out)
     return out

@@ -137,11 +137,9 @@ class GaitRules:
 
     def legal_commands(self, gait_state: int, previous_command: int, n_cirri: int) -> list[int]:
         """Every legal command (bitmasks) by size, then in leg order (:func:`walker.rules.legal_commands_into`)."""
-        from walker.rules import binomial_table, legal_commands_into, legal_size_weights
+        from walker.rules import binomial_table, legal_commands_into, legal_count
 
-        cum = np.empty((n_cirri + 1) ** 2)
-        total = legal_size_weights(int(gait_state), n_cirri, int(previous_command), *self.kernel_args,
-                                   binomial_table(n_cirri), cum)
+        total = legal_count(int(gait_state), n_cirri, int(previous_command), *self.kernel_args, binomial_table(n_cirri))
         out = np.empty(max(1, int(total)), np.int64)
         count = legal_commands_into(int(gait_state), n_cirri, int(previous_command), *self.kernel_args, out)
         return out[:count].tolist()

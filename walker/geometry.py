@@ -54,6 +54,9 @@ class Geometry:
             raise WalkerInputError(f"{self.name}: {len(self.names)} cirri; a layout has {MIN_CIRRI} to {MAX_CIRRI}")
         if bases.shape[0] != len(self.names):
             raise WalkerInputError(f"{self.name}: {len(self.names)} names but {bases.shape[0]} bases")
+        if not np.all(np.abs(bases) <= MAX_COORDINATE):  # beyond, centroid and span overflow (1e308: inf)
+            raise WalkerInputError(f"{self.name}: a coordinate is beyond ±{MAX_COORDINATE:g}; the model's "
+                                   "arithmetic would not stay finite")
 
     @property
     def n_cirri(self) -> int:
@@ -92,6 +95,11 @@ class Geometry:
                 "names": list(self.names), "bases": self.bases.tolist()}
 
 
+MAX_COORDINATE = 1e12  # |x|, |y| of a base: far beyond any cell, yet eta·D² stays finite
+MAX_LAYOUT_BYTES = 1 << 20  # 1 MiB: a 63-cirrus layout with comments is a few kB
+MAX_LAYOUT_LINES = 10_000
+
+
 def _tokens(text: str):
     """Yield ``(token, line)`` pairs, comments removed."""
     for lineno, line in enumerate(text.splitlines(), start=1):
@@ -115,6 +123,9 @@ def _number(tok: str | None, where: str, line: int) -> float:
         raise WalkerInputError(f"{where}:{line}: coordinate {tok!r} is not a number") from None
     if not math.isfinite(value):
         raise WalkerInputError(f"{where}:{line}: coordinate {tok!r} is not finite")
+    if abs(value) > MAX_COORDINATE:
+        raise WalkerInputError(f"{where}:{line}: coordinate {tok!r} is beyond ±{MAX_COORDINATE:g} (the model's "
+                               "arithmetic would overflow)")
     return value
 
 
@@ -126,6 +137,10 @@ def parse_geometry(text: str, source: str = "<text>", name: str | None = None) -
             non-numeric or non-finite coordinate, a duplicate name, two cirri at the same point,
             fewer than 3 or more than 63 cirri.
     """
+    n_lines = text.count("\n") + 1
+    if n_lines > MAX_LAYOUT_LINES:
+        raise WalkerInputError(f"{source}: {n_lines} lines; a layout (at most {MAX_CIRRI} cirri) has at most "
+                               f"{MAX_LAYOUT_LINES}")
     toks = list(_tokens(text))
     if not toks:
         raise WalkerInputError(f"{source}: file is empty (no cirri)")
@@ -198,14 +213,10 @@ def load_geometry(path: str | Path | None = None) -> Geometry:
     """Read a cirrus file; ``None`` gives the default Larson 14-cirrus layout."""
     if path is None:
         return default_geometry()
+    from walker.io import read_text
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise WalkerInputError(f"{p}: not a text file") from None
-    except OSError as exc:
-        raise WalkerInputError(f"{p}: cannot read geometry file ({exc.strerror or exc})") from None
-    return parse_geometry(text, str(p))
+    return parse_geometry(read_text(p, MAX_LAYOUT_BYTES, "layout file"), str(p))
 
 
 _DEFAULT: Geometry | None = None

@@ -201,3 +201,113 @@ def is_warm() -> bool:
     """True once some run of these exact kernel sources has compiled kernels into the cache (numba keeps
     one ``.nbi`` index file per cached kernel): the next run loads them instead of compiling."""
     return any(name.endswith(".nbi") for _, _, files in os.walk(cache_dir()) for name in files)
+
+
+# -- saying that the first run compiles --------------------------------------------------------------
+
+COMPILE_SECONDS_FILE = "compile_seconds.txt"  # in a digest folder: how long the runs that filled it compiled
+DEFAULT_COMPILE_SECONDS = 30  # the estimate before any run on this machine measured one
+_notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "hooked": False}
+
+
+def compile_estimate() -> int:
+    """Seconds the kernels took to compile on this machine, as the last measured run recorded them
+    (in any digest folder of the cache root), or :data:`DEFAULT_COMPILE_SECONDS`."""
+    best = None
+    try:
+        for entry in os.scandir(cache_root()):
+            record = Path(entry.path) / COMPILE_SECONDS_FILE
+            if entry.is_dir() and _FOLDER.fullmatch(entry.name) and record.is_file():
+                used = record.stat().st_mtime
+                if best is None or used > best[0]:
+                    best = (used, record)
+        if best is not None:
+            return max(1, round(float(best[1].read_text().split()[0])))
+    except (OSError, ValueError, IndexError):
+        pass
+    return DEFAULT_COMPILE_SECONDS
+
+
+def mark_announced() -> None:
+    """Another notice said it already: :func:`announce_compiles` stays quiet."""
+    _notice["done"] = True
+
+
+def announce_compiles(say) -> None:
+    """Call ``say(estimate_seconds)`` once, just before numba compiles the first kernel of this process
+    (a cache miss: loading cached kernels says nothing), and record how long this process compiled.
+
+    It needs numba's event API, so it hooks in when numba is imported (now, if it already is); a
+    command that never touches a kernel pays nothing for it.
+    """
+    _notice["say"] = say
+    if _notice["hooked"]:  # (a second command in the same process: the listener is in place)
+        return
+    _notice["hooked"] = True
+    if "numba" in sys.modules:
+        _listen()
+        return
+    import importlib.abc
+    import importlib.util
+
+    class AfterNumba(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path, target=None):
+            if name != "numba":
+                return None
+            sys.meta_path.remove(self)
+            spec = importlib.util.find_spec(name)
+            if spec is not None and spec.loader is not None:
+                spec.loader = _ThenListen(spec.loader)
+            return spec
+
+    sys.meta_path.insert(0, AfterNumba())
+
+
+class _ThenListen:
+    """numba's loader, then :func:`_listen` once numba is whole."""
+
+    def __init__(self, loader):
+        self.loader = loader
+
+    def create_module(self, spec):
+        return self.loader.create_module(spec)
+
+    def exec_module(self, module):
+        self.loader.exec_module(module)
+        _listen()
+
+    def __getattr__(self, name):
+        return getattr(self.loader, name)
+
+
+def _listen() -> None:
+    import atexit
+    import time
+
+    from numba.core import event
+
+    class FirstCompile(event.Listener):
+        def on_start(self, e):
+            if _notice["depth"] == 0:
+                _notice["started"] = time.perf_counter()
+                if not _notice["done"] and _notice["say"] is not None:
+                    _notice["done"] = True
+                    _notice["say"](compile_estimate())
+            _notice["depth"] += 1
+
+        def on_end(self, e):
+            _notice["depth"] -= 1
+            if _notice["depth"] == 0:
+                _notice["seconds"] += time.perf_counter() - _notice["started"]
+
+    event.register("numba:compile", FirstCompile())
+    atexit.register(_record_compile_seconds)
+
+
+def _record_compile_seconds() -> None:
+    """Keep this process's compile time (a long one only: a kernel or two say little) for the next estimate."""
+    if _notice["seconds"] >= 5.0:
+        try:
+            (cache_dir() / COMPILE_SECONDS_FILE).write_text(f"{_notice['seconds']:.1f}\n")
+        except OSError:
+            pass

@@ -33,8 +33,9 @@ N_BLOCKS = len(BLOCKS)
 # are the most that fit. walker.geometry enforces both limits when a layout is read.
 MIN_CIRRI, MAX_CIRRI = 3, 63
 
-# A command toggles a cirrus after the step's new forces are set (SPEC step 5), so its force
-# changes at the next step and the cell first moves because of it two steps later.
+# A command toggles a cirrus after the step's new forces are set (docs/pages/model.md, "One step",
+# part 5), so its force changes at the next step and the cell first moves because of it two steps
+# later.
 LAG = 2
 
 
@@ -63,7 +64,7 @@ def block(states: np.ndarray, which: int, n: int) -> np.ndarray:
 
 
 def initial_state(bases: np.ndarray) -> np.ndarray:
-    """SPEC initial state: ``p_i = b_i``, all attached, no forces, ``c`` = centroid, ``theta = 0``."""
+    """The model's initial state: ``p_i = b_i``, all attached, no forces, ``c`` = centroid, ``theta = 0``."""
     bases = np.asarray(bases, dtype=np.float64)
     n = bases.shape[0]
     s = np.zeros(state_size(n))

@@ -14,6 +14,7 @@ DETACHMENT_RULES = ("commanded", "all")
 # Layout of the float64 parameter vector that the numba kernels take (see ``WalkerParams.kernel_vector``).
 PRM_ETA, PRM_ETA_ROT, PRM_SPRING, PRM_FORCE, PRM_DETACH, PRM_RULE_ALL, PRM_P_SWITCH, PRM_P10, PRM_P01 = range(9)
 N_PRM = 9
+MAX_STEP = 1e100  # the largest first-step displacement check_model accepts: far from overflow, far beyond sense
 
 
 @dataclass(frozen=True)
@@ -75,13 +76,36 @@ class WalkerParams:
         return n_cirri * self.spring_constant / self.eta
 
     def instability(self, n_cirri: int) -> str | None:
-        """Why this parameter set is numerically unstable for ``n_cirri`` cirri, or ``None``."""
+        """Why this parameter set is numerically unstable for ``n_cirri`` cirri, or ``None``; the
+        message names the stable range, ``eta > N·k/2``."""
         ratio = self.stability_ratio(n_cirri)
         if ratio < 2.0:
             return None
         return (f"N·k/eta = {n_cirri}·{self.spring_constant:g}/{self.eta:g} = {ratio:.3g} >= 2: the explicit "
-                "step overshoots once many cirri are attached and the cell flies off; lower "
-                "--spring-constant or raise --eta")
+                "step overshoots once many cirri are attached and the cell flies off; the stable range is "
+                f"eta > N·k/2 = {n_cirri * self.spring_constant / 2:g} (or a lower --spring-constant)")
+
+    def check_model(self, geometry, allow_unstable: bool = False) -> str | None:
+        """Refuse a model the explicit scheme cannot compute with this layout: arithmetic that
+        overflows (a friction or span so large that ``eta_rot`` is not finite) always, an unstable
+        parameter set (:meth:`instability`) unless ``allow_unstable``; returns the instability
+        allowed, if any, for a warning."""
+        span = geometry.span
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            finite = bool(np.isfinite(self.kernel_vector(span)).all())
+            # the largest first step: every cirrus pushing and pulling at once, over the frictions
+            force = geometry.n_cirri * (self.cirrus_force + self.spring_constant * (span + self.detachment_length))
+            step = np.array([force / self.eta, force * span / self.eta_rot(span)])
+        if not finite:
+            raise WalkerInputError(f"eta = {self.eta:g} with a layout of span {span:g} gives a rotational "
+                                   "friction eta·D²/2 that is not a finite number")
+        if not (np.isfinite(step).all() and step.max() <= MAX_STEP):
+            raise WalkerInputError(f"eta = {self.eta:g} is too small for forces of this size: one step would move "
+                                   f"the cell up to {step.max():g} (more than {MAX_STEP:g}), beyond finite arithmetic")
+        why = self.instability(geometry.n_cirri)
+        if why and not allow_unstable:
+            raise WalkerInputError(f"unstable parameters: {why}; pass --allow-unstable to run it anyway")
+        return why
 
     def eta_rot(self, span: float) -> float:
         """Rotational friction ``0.5 * eta * D**2`` for a layout of span ``D``."""

@@ -1,4 +1,5 @@
-"""Numba kernels for Larson's cirrus walker (SPEC "One step"), on flat float64 state vectors.
+"""Numba kernels for Larson's cirrus walker ([One step](../model.md#one-step) of the model), on flat
+float64 state vectors.
 
 Physical state
 --------------
@@ -10,7 +11,7 @@ one block of N values per quantity, cirrus i at ``HEADER + block * N + i``: ``BA
 ``FORCE_X, FORCE_Y`` (force ``f_i`` left by the previous step) and ``MODE`` (0.0 attached,
 1.0 free/moving).
 
-One step (``step_inplace``), in SPEC's order of operations:
+One step (``step_inplace``), in the model's order of operations:
 
 1. ``F = sum f_i``; ``tau = sum cross(b_i - c, f_i)`` with the forces of the previous step.
 2. translate: ``d = F / eta``; ``c += d``; all bases, and the attachment points of moving cirri.
@@ -188,6 +189,17 @@ def step_command_inplace(s, command, us, prm):
     if rule_all:
         _release_all(s, n, prm[PRM_DETACH])
     return s[CX] - x0
+
+
+@njit(cache=True)
+def walk_commands(s, commands, draws, draw_starts, prm, out):
+    """Execute ``commands`` (T,) from ``s`` in place, step t's toggle uniforms being
+    ``draws[draw_starts[t]:draw_starts[t + 1]]``; ``out`` (T+1, S) receives every state, row 0 the
+    start. The simulator's loop, in one kernel call (a call per step would cost more than the step)."""
+    out[0] = s
+    for t in range(commands.shape[0]):
+        step_command_inplace(s, commands[t], draws[draw_starts[t]:draw_starts[t + 1]], prm)
+        out[t + 1] = s
 
 
 @njit(cache=True)

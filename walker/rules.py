@@ -14,7 +14,7 @@ plus, under ``no_repeat``, no leg of the previous command (:func:`allowed_legs`)
 here is derived from those two functions: :func:`command_legal` for one command, the one-leg
 view :func:`one_leg_mask_into` (the action mask of ``max_legs = 1``), the size-bounded
 enumeration :func:`legal_commands_into`, the count of legal commands by size
-(:func:`legal_size_weights`), and the best legal command for additive per-leg scores
+(:func:`legal_count`), and the best legal command for additive per-leg scores
 (:func:`best_subset`). Nothing tabulates the 2^N commands.
 
 The one draw rule is here too: a step consumes :func:`toggle_draw_count` uniforms, one per
@@ -22,6 +22,8 @@ commanded leg in leg order and at least one (so a one-leg gait draws one per ste
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 from numba import njit
@@ -97,7 +99,7 @@ def legal_commands_into(gait_state, n, previous_command, min_attached, no_repeat
     """Every legal command into ``out``, by size and, within a size, in leg order (leg 1 first;
     the empty command first when legal); returns how many. Only combinations of at most
     ``max_legs`` of the allowed legs are walked, so ``max_legs = 1`` costs N tests, not 2^N.
-    ``out`` must hold them all: size it by :func:`legal_size_weights` (at most
+    ``out`` must hold them all: size it by :func:`legal_count` (at most
     ``ENUMERATE_MAX_COMMANDS`` when a planner enumerates).
 
     Inlined, with the sets of one leg or none listed here and larger sets by
@@ -159,24 +161,27 @@ def _combinations_into(gait_state, n, previous_command, min_attached, no_repeat,
 
 
 @njit(cache=True)
-def legal_size_weights(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom, cum):
-    """How many legal commands release ``r`` and attach ``a`` legs, cumulated over the pairs in
-    ``(r, a)`` order into ``cum`` ((N+1)^2 long, pair ``r (N+1) + a``); returns the total, the size
-    of the legal set. ``binom`` is :func:`binomial_table` of N."""
+def legal_count(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom):
+    """The size of the legal set, counted without listing it: the commands that release ``r`` and
+    attach ``a`` of the allowed legs number ``C(releasable, r) C(attachable, a)``, summed over the
+    pairs :func:`sizes_legal` accepts (``r + a <= max_legs``: O(K^2) pairs). ``binom`` is
+    :func:`binomial_table` of N; float64, so past 2^53 commands the count is rounded."""
     allowed = allowed_legs(n, previous_command, no_repeat)
     n_release, n_attach = popcount(allowed & ~gait_state), popcount(allowed & gait_state)
     attached = n - popcount(gait_state)
     total = 0.0
-    for r in range(n + 1):
-        for a in range(n + 1):
-            if r <= n_release and a <= n_attach and sizes_legal(r, a, attached, min_attached, max_legs, allow_empty):
+    for r in range(min(n_release, max_legs) + 1):
+        for a in range(min(n_attach, max_legs - r) + 1):
+            if sizes_legal(r, a, attached, min_attached, max_legs, allow_empty):
                 total += binom[n_release, r] * binom[n_attach, a]
-            cum[r * (n + 1) + a] = total
     return total
 
 
+@functools.lru_cache(maxsize=None)
 def binomial_table(n: int) -> np.ndarray:
-    """``C(i, j)`` as float64, (n+1, n+1): the weights of :func:`legal_size_weights`."""
+    """``C(i, j)`` as float64, (n+1, n+1): the weights of :func:`legal_count`. Built once per
+    N and shared (never written: not flagged read-only, which numba would compile as another type),
+    since every planning call of every planner asks for it."""
     from math import comb
 
     return np.array([[float(comb(i, j)) for j in range(n + 1)] for i in range(n + 1)])

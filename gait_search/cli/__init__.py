@@ -99,13 +99,21 @@ def _hide_flag_metavars() -> None:
 
 def main(argv=None) -> int:
     """Console entry point: run the app with one-line errors and exit status 2 for bad input."""
+    from walker.folders import release_all
+
     _WARNINGS.clear()
-    return _flush_warnings(_run(argv))
+    try:
+        return _flush_warnings(_run(argv))
+    finally:
+        release_all()  # the folders this command claimed (walker.folders): their lock files go
 
 
 def _run(argv) -> int:
-    from walker.errors import WalkerInputError
+    from walker.errors import WalkerFault, WalkerInputError
 
+    from gait_search.cli.progress import announce_compiles
+
+    announce_compiles()  # one line before a cold cache's first compile, in every command
     _hide_flag_metavars()
     command = typer.main.get_command(app)
     _report_interrupts(command)
@@ -125,13 +133,31 @@ def _run(argv) -> int:
     except WalkerInputError as exc:
         print(f"walker: error: {exc}", file=sys.stderr)
         return 2
+    except WalkerFault as exc:  # a full disk, a lost cluster: the message says what was kept
+        print(f"walker: error: {exc}", file=sys.stderr)
+        return 1
     except (KeyboardInterrupt, _Interrupted):
-        # every file is written whole or not at all (walker.io), so what exists is complete
-        print("walker: interrupted: the files already complete were kept, none is half-written", file=sys.stderr)
+        print(f"walker: interrupted: {_kept()}", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # a write outside walker.io (a library's own file): still one line
+        print(f"walker: error: {exc.filename or 'a file'}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
     return rv if isinstance(rv, int) else 0
+
+
+def _kept() -> str:
+    """What an interrupted command kept, truly: every file is written whole or not at all
+    (:mod:`walker.io`), so the files it wrote are complete, and there are no others."""
+    from walker.io import written_files
+
+    files = [f for f in written_files() if f.exists()]  # a discarded .partial folder's are gone
+    if not files:
+        return "nothing had been saved yet"
+    shown = ", ".join(str(f) for f in files[-3:])
+    more = f" and {len(files) - 3} more" if len(files) > 3 else ""
+    return f"kept {len(files)} complete file{'s' if len(files) > 1 else ''} ({shown}{more}); none is half-written"
 
 
 if __name__ == "__main__":

@@ -92,6 +92,10 @@ _PHYSICS = {
         DetachmentRule.commanded),
     "p_switch": (Annotated[float, typer.Option(help="Probability that a commanded toggle succeeds.",
                                                rich_help_panel="Model")], 1.0),
+    "allow_unstable": (Annotated[bool, typer.Option(
+        "--allow-unstable", help="Run a parameter set whose explicit step is unstable (N·k/eta >= 2: the cell "
+                                 "flies off), to see the blow-up; refused by default.", rich_help_panel="Model")],
+        False),
 }
 
 
@@ -101,14 +105,14 @@ def build_model(values: dict) -> dict:
 
     geometry = load_geometry(values.pop("geometry_file"))
     detachment = values.pop("detachment", DetachmentRule.commanded)
+    allow_unstable = values.pop("allow_unstable", False)
     given = {k: v for k, v in values.items() if v is not None}
     params = WalkerParams(detachment=getattr(detachment, "value", detachment), **given)
-    # a warning, not a refusal: a gait that never attaches all cirri at once may still be sound
-    why = params.instability(geometry.n_cirri)
+    why = params.check_model(geometry, allow_unstable)  # refused unless --allow-unstable
     if why:
         from gait_search.cli import warn
 
-        warn(f"unstable parameters: {why}")
+        warn(f"unstable parameters (--allow-unstable): {why}")
     return {"geometry": geometry, "params": params}
 
 
@@ -117,9 +121,21 @@ def physics_options(func=None, *, extra: dict | None = None, without: tuple[str,
 
     ``extra`` adds more ``WalkerParams`` fields as options (e.g. the noisy walker's P10/P01);
     ``without`` leaves some out (the noisy walker has no ``detachment``: its rule is always ``all``).
+    A command that declares an ``allow_unstable`` parameter receives ``--allow-unstable`` too (a
+    sweep checks its swept model values with it).
     """
     options = {k: v for k, v in dict(_PHYSICS, **(extra or {})).items() if k not in without}
-    deco = _option_group(options, ("geometry", "params"), build_model)
+
+    def deco(f):
+        if "allow_unstable" not in inspect.signature(f).parameters:
+            return _option_group(options, ("geometry", "params"), build_model)(f)
+
+        def build(values):
+            flag = values.get("allow_unstable", False)
+            return dict(build_model(values), allow_unstable=flag)
+
+        return _option_group(options, ("geometry", "params", "allow_unstable"), build)(f)
+
     return deco(func) if func is not None else deco
 
 
@@ -189,6 +205,17 @@ def parse_int_list(text: str, what: str) -> list[int]:
     return values
 
 
+MAX_SEED = 2**63 - 1
+
+
+def check_seed(seed: int | None, option: str = "--seed") -> None:
+    """Refuse a seed no generator takes (numpy's seeds are >= 0; torch's fit 64 bits)."""
+    from walker.errors import WalkerInputError
+
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise WalkerInputError(f"{option} must be an integer 0..2^63-1, not {seed}")
+
+
 def format_seconds(seconds: float) -> str:
     """A measured time for people: ``0.28 ms`` below a second, ``1.52 s`` above."""
     return f"{seconds * 1e3:.2f} ms" if seconds < 1.0 else f"{seconds:.2f} s"
@@ -197,9 +224,10 @@ def format_seconds(seconds: float) -> str:
 class RunOptions:
     """What every planner command shares: horizon, seed and where the results go."""
 
-    def __init__(self, steps: int, seed: int, out, overwrite: bool, animation: bool, fps: int):
+    def __init__(self, steps: int, seed: int, out, overwrite: bool, animation: bool, fps: int, frames=None):
         self.steps, self.seed, self.out, self.overwrite, self.animation, self.fps = steps, seed, out, overwrite, \
             animation, fps
+        self.frames = frames  # "A:B": the steps the pictures show (None: all, or the last 200 of a longer walk)
 
 
 _RUN = {
@@ -213,6 +241,9 @@ _RUN = {
     "no_animation": (Annotated[bool, typer.Option("--no-animation", help="Skip animation.gif (the other files are written).",
                                                   rich_help_panel="Run")], False),
     "fps": (Annotated[int, typer.Option(help="Animation frames per second.", rich_help_panel="Run")], 10),
+    "frames": (Annotated[Optional[str], typer.Option(
+        help="Steps the pictures show, A:B: frames A to B-1 (frame t = the state after step t; negative counts "
+             "from the end) \\[default: all; the last 200 steps of a longer walk].", rich_help_panel="Run")], None),
 }
 
 
@@ -223,8 +254,13 @@ def build_run(values: dict) -> dict:
         raise WalkerInputError(f"--steps must be >= 1, not {values['steps']}")
     if values["fps"] < 1:
         raise WalkerInputError(f"--fps must be >= 1, not {values['fps']}")
+    check_seed(values["seed"])
+    if values["frames"] is not None:  # checked against the horizon before anything is planned or written
+        from walker.render.canvas import frame_window
+
+        frame_window(values["frames"], values["steps"] + 1)
     return {"run": RunOptions(values["steps"], values["seed"], values["out"], values["overwrite"],
-                              not values["no_animation"], values["fps"])}
+                              not values["no_animation"], values["fps"], values["frames"])}
 
 
 run_options = _option_group(_RUN, ("run",), build_run)

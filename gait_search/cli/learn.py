@@ -134,9 +134,11 @@ def train_dqn_command(
     charts/episodic_return, charts/SPS, losses/td_loss, losses/q_values and eval/distance.
     """
     from walker.errors import WalkerInputError
+    from gait_search.cli.common import check_seed
     from gait_search.results import prepare_out_dir
 
     _check(fps >= 1, f"--fps must be >= 1, not {fps}")
+    check_seed(seed)
     given = {"episodes": episodes, "max_steps": max_steps, "eval_every": eval_every,
              "hidden": None if hidden is None else _hidden(hidden), "epsilon_decay_episodes": epsilon_decay_episodes}
     config = DQNConfig.for_max_legs(  # checks every option, also with --resume (where the checkpoint's are used)
@@ -156,35 +158,60 @@ def train_dqn_command(
         same = target.resolve() == Path(resume).resolve()
         out_dir = prepare_out_dir(target, "", overwrite or same)
     else:
-        out_dir = prepare_out_dir(out, f"dqn_episodes{config.episodes}_seed{seed}", overwrite)
+        from gait_search.naming import folder_name
 
+        out_dir = prepare_out_dir(out, folder_name("dqn", geometry, rules, f"episodes{config.episodes}", f"seed{seed}"),
+                                  overwrite)
+
+    from walker import folders
+    from walker.io import remove_temporaries
     from gait_search.domain import Problem
     from gait_search.dqn import (MODEL_NAME, VISITS_PNG, load_checkpoint, load_model, plot_visits, start_training,
                                  train_dqn)
+    from gait_search.results import replaces, write_beside
     from gait_search.cli.progress import compile_notice, progress_bar
+    from gait_search.cli.search import interrupted
 
-    compile_notice()  # the first reset compiles the env kernels if no run of these sources did yet
-    if resume is not None:
-        state = load_checkpoint(ckpt, episodes)
-    else:
-        state = start_training(Problem.make(eval_steps, geometry, params, rules), config, seed)
+    # a new training over a previous run fills the hidden sibling, which replaces the folder at the end
+    # (the previous run stays whole until then); otherwise it trains in place, resumable after a kill
+    work = folders.partial_of(out_dir) if replaces(out_dir) and resume is None else out_dir
+    write_beside(out_dir)
+    try:
+        compile_notice()  # the first reset compiles the env kernels if no run of these sources did yet
+        if resume is not None:
+            state = load_checkpoint(ckpt, episodes)
+        else:
+            state = start_training(Problem.make(eval_steps, geometry, params, rules), config, seed)
+    except KeyboardInterrupt:
+        raise interrupted("before training started: nothing was saved") from None
     cfg = state.config
+    if work != out_dir:
+        folders.remove(work)
+    remove_temporaries(work)  # what a killed run's unfinished writes left (a resumed folder)
     with progress_bar("train-dqn episodes", total=cfg.episodes) as update:
         update(state.schedule.episode, cfg.episodes, info="")
-        result = train_dqn(state, out_dir, progress=lambda done, total, info: update(done, total, info=info),
+        result = train_dqn(state, work, progress=lambda done, total, info: update(done, total, info=info),
                            tensorboard=board_dir)
     n = state.problem.n_cirri
     visits = result.visits
-    plot_visits(visits, n, out_dir / VISITS_PNG, min_attached=state.problem.rules.min_attached,
+    plot_visits(visits, n, work / VISITS_PNG, min_attached=state.problem.rules.min_attached,
                 names=state.problem.geometry.names)
-    plan = _write_rollout(load_model(out_dir / MODEL_NAME), out_dir, cfg.eval_steps, state.seed,
+    plan = _write_rollout(load_model(work / MODEL_NAME), work, cfg.eval_steps, state.seed,
                           animation=not no_animation and not result.interrupted, fps=fps)
+    if work != out_dir:
+        folders.commit(work, out_dir, replace=True)
     best = (f"best eval {result.best_eval_distance:.4f} at episode {result.best_episode}"
             if result.best_eval_distance > float("-inf") else "no evaluation yet")
     head = "" if state.head.name == "flat" else f"{state.head.name} head, at most {state.problem.rules.max_legs} legs, "
+    if result.checkpoint_current:
+        kept = f"checkpoint saved, continue with --resume {out_dir}"
+    elif (out_dir / "checkpoint.pt").exists():
+        kept = f"stopped mid-update: checkpoint.pt is the last periodic one; continue with --resume {out_dir}"
+    else:
+        kept = "stopped mid-update before any checkpoint: no checkpoint.pt, the run cannot be resumed"
     print(f"dqn: {result.episodes_done}/{cfg.episodes} episodes in {result.seconds:.1f} s ({head}{best}, "
           f"{len(visits)} of {1 << n} gait states visited); greedy rollout {summary(plan)} -> {out_dir}"
-          + (f" [interrupted: checkpoint saved, continue with --resume {out_dir}]" if result.interrupted else ""))
+          + (f" [interrupted: {kept}]" if result.interrupted else ""))
     if result.interrupted:
         raise typer.Exit(130)
 
@@ -201,13 +228,19 @@ def play_dqn_command(
     fps: Annotated[int, typer.Option(help="Animation frames per second.")] = 10,
 ):
     """Roll out a trained DQN greedily (gait rules on) and write its result folder."""
+    from gait_search.cli.common import check_seed
     from gait_search.results import prepare_out_dir
 
     _check(steps >= 1, f"--steps must be >= 1, not {steps}")
     _check(fps >= 1, f"--fps must be >= 1, not {fps}")
+    check_seed(seed)
     from gait_search.dqn import load_model
 
     loaded = load_model(model)  # a bad file fails before any folder is made
-    out_dir = prepare_out_dir(out, f"dqn_play_{Path(model).parent.name or 'model'}_steps{steps}", overwrite)
+    from gait_search.naming import folder_name, layout_tag
+
+    trained = loaded.problem
+    out_dir = prepare_out_dir(out, folder_name("dqn_play", trained.geometry, trained.rules, f"steps{steps}",
+                                               f"from-{layout_tag(Path(model).parent.name or 'model')}"), overwrite)
     plan = _write_rollout(loaded, out_dir, steps, seed, animation=not no_animation, fps=fps)
     print(f"dqn: {summary(plan)} -> {out_dir}")

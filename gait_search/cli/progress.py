@@ -54,6 +54,32 @@ def compile_notice(what: str = "the simulation kernels", seconds: str = "10-15 s
 
     if kernel_cache.is_warm():
         return False
+    kernel_cache.mark_announced()
     print(f"walker: compiling {what} (once for this version of the code, about {seconds})...", file=sys.stderr,
           flush=True)
+    return True
+
+
+def announce_compiles() -> None:
+    """From now on, the first kernel compile of this process (a cold cache: after an install or an edit of
+    the kernels) is preceded by one line on stderr (:func:`walker.kernel_cache.announce_compiles`)."""
+    from walker import kernel_cache
+
+    kernel_cache.announce_compiles(lambda seconds: print(
+        f"walker: compiling the kernels, once for this version of the code, about {seconds} s...", file=sys.stderr,
+        flush=True))
+
+
+def window_notice(frames, n_frames: int) -> bool:
+    """Say on stderr, in one line, when the pictures of a walk of ``n_frames`` states show a window
+    of it (``frames``, or the default window of a long walk); returns whether it printed."""
+    from walker.render.canvas import LONG_WALK_WINDOW, frame_window, window_phrase
+
+    start, stop = frame_window(frames, n_frames)
+    phrase = window_phrase(start, stop, n_frames)
+    if not phrase:
+        return False
+    why = "as --frames asked" if frames is not None else \
+        f"a long walk: the last {LONG_WALK_WINDOW} steps by default; --frames A:B shows others"
+    print(f"walker: the pictures show {phrase} ({why})", file=sys.stderr, flush=True)
     return True

@@ -19,12 +19,15 @@ def render(
                             "\\[default: animation.gif beside RESULT]")] = None,
     fps: Annotated[int, typer.Option(help="Frames per second (one frame per step, plus the initial state).")] = 10,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing animation file.")] = False,
+    frames: Annotated[Optional[str], typer.Option(
+        help="Steps to animate, A:B: frames A to B-1 (frame t = the state after step t; negative counts from the "
+             "end) \\[default: all; the last 200 steps of a longer walk].")] = None,
 ):
     """Re-simulate a saved result and render its animation: one frame per state, frame 0 the start."""
     import time
 
     from walker.errors import WalkerInputError
-    from gait_search.results import result_path, result_title
+    from gait_search.results import record_title, result_path
 
     result = result_path(result)
     if out is None:
@@ -33,6 +36,10 @@ def render(
         raise WalkerInputError(f"--out {out}: the animation must be a .gif or .mp4 file")
     if fps < 1:
         raise WalkerInputError(f"--fps must be >= 1, not {fps}")
+    if frames is not None:
+        from walker.render.canvas import parse_frames
+
+        parse_frames(frames)  # the syntax now; the window against the walk once it is loaded
     if out.exists() and out.is_dir():
         raise WalkerInputError(f"--out {out}: is a folder")
     if out.resolve() == result.resolve():
@@ -48,12 +55,18 @@ def render(
 
     T = states.shape[0] - 1
     distance = float(states[-1, 0] - states[0, 0])
-    title = result_title(res["planner"], T, distance)
+    title = record_title(res, T, distance)
+    from walker.render.canvas import frame_window
+    from gait_search.cli.progress import window_notice
+
+    start, stop = frame_window(frames, T + 1)
+    window_notice(frames, T + 1)
     t0 = time.perf_counter()
     try:
-        with progress_bar(f"rendering {out.name}", total=T + 1) as update:
+        with progress_bar(f"rendering {out.name}", total=stop - start) as update:
             save_animation(states, geometry, out, commands=res.get("commands"),
-                           legs=None if "commands" in res else res["legs"], fps=fps, title=title, progress=update)
+                           legs=None if "commands" in res else res["legs"], fps=fps, title=title, progress=update,
+                           frames=(start, stop))
     except OSError as exc:
         raise WalkerInputError(f"--out {out}: cannot write ({exc.strerror or exc})") from None
     except KeyboardInterrupt:  # the file is written atomically: it is whole or absent
@@ -61,5 +74,7 @@ def render(
               file=sys.stderr)
         raise typer.Exit(130) from None
     elapsed = time.perf_counter() - t0
-    sys.stdout.write(f"{out}: {T + 1} frame{'s' if T else ''} ({T} steps, {fps} fps), distance_x = {distance:.6f}, "
+    shown = stop - start
+    steps = f"{T} steps" if shown == T + 1 else f"steps {start}-{stop - 1} of {T}"
+    sys.stdout.write(f"{out}: {shown} frame{'s' if shown > 1 else ''} ({steps}, {fps} fps), distance_x = {distance:.6f}, "
                      f"rendered in {elapsed:.1f} s\n")

@@ -58,18 +58,19 @@ def sweep(
     out: Annotated[Optional[Path], typer.Option(
         help="Sweep folder (default: a new folder under outputs/); a sweep.csv there is resumed.")] = None,
     overwrite: Annotated[bool, typer.Option(help="Discard the cells already in --out/sweep.csv.")] = False,
-    *, geometry, params, rules,
+    *, geometry, params, rules, allow_unstable,
 ):
     """Sweep one planner setting (MCTS depth by default, as the study's Figure 2): sweep.csv and sweep.png.
 
-    Cells run in parallel processes; rerun with the same --out to resume (Ctrl-C keeps finished cells).
+    Cells run in parallel processes; the same command run again resumes (with or without --out: an
+    identical sweep's folder is found), so Ctrl-C or a kill loses no finished cell.
     """
     from walker.errors import WalkerInputError
     from gait_search.results import prepare_out_dir
     from gait_search.cli.progress import progress_bar
     from gait_search.cells import check_backend
     from gait_search.sweep import parse_assignment, parse_list, parse_seeds, run_sweep, sweep_figure
-    from gait_search.sweep.run import convert_value, sweep_variables
+    from gait_search.sweep.run import convert_value, plan_sweep, sweep_variables
 
     name = planner.value
     fixed = _parse_sets(set_)
@@ -106,13 +107,17 @@ def sweep(
     seed_list = parse_seeds(seeds)
     if steps < 1:
         raise WalkerInputError(f"--steps must be >= 1, not {steps}")
+    plan = plan_sweep(name, variable, values, seed_list, steps, fixed, geometry, params, rules, allow_unstable)
     check_backend(workers, scheduler)  # before any output: a bad scheduler leaves nothing behind
-    label = f"sweep_{name}_{variable}" + (f"_steps{steps}" if variable != "steps" else "")
+    from gait_search.naming import folder_name
+
+    label = folder_name(f"sweep_{name}_{variable}", geometry, rules, f"steps{steps}" if variable != "steps" else "")
     folder = prepare_out_dir(out, label, overwrite=True, marker="sweep.csv") if out is not None else \
-        prepare_out_dir(None, label, marker="sweep.csv")
+        _sweep_folder(plan, label)
     with progress_bar(f"sweep {variable}", total=len(values) * len(seed_list)) as update:
         result = run_sweep(name, variable, values, seed_list, steps, fixed, geometry, params, rules, folder,
-                           workers, overwrite, progress=lambda d, t: update(d, t), scheduler=scheduler)
+                           workers, overwrite, progress=lambda d, t: update(d, t), scheduler=scheduler,
+                           allow_unstable=allow_unstable)
     figure = None
     if result.cells():
         figure = sweep_figure(result, folder / "sweep.png")
@@ -125,6 +130,28 @@ def sweep(
         print(f"walker: interrupted: the finished cells are in {result.path}; run the same command with "
               f"--out {folder} to resume", file=sys.stderr)
         raise typer.Exit(130)
+
+
+def _sweep_folder(plan, label: str) -> Path:
+    """The default folder of a sweep: ``outputs/LABEL`` (``-2``, ``-3``, ...), the first that is new
+    or holds cells of this very sweep, which is then resumed (and the one line says so)."""
+    from walker.errors import WalkerInputError
+    from gait_search.results import DEFAULT_OUTPUT_ROOT, prepare_out_dir
+
+    base, k = DEFAULT_OUTPUT_ROOT / label, 1
+    while True:
+        path = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        csv_path = path / "sweep.csv"
+        if not csv_path.exists():
+            return prepare_out_dir(path, label, marker="sweep.csv")
+        try:
+            found = len(plan.resumable(csv_path))
+        except WalkerInputError:  # another sweep's folder: try the next name
+            k += 1
+            continue
+        print(f"sweep: resuming {path}: {found} of {len(plan.values) * len(plan.seeds)} cells are there already",
+              file=sys.stderr)
+        return prepare_out_dir(path, label, overwrite=True, marker="sweep.csv")
 
 
 def _print_sweep(result) -> None:
@@ -190,18 +217,38 @@ def compare(
     if steps < 1:
         raise WalkerInputError(f"--steps must be >= 1, not {steps}")
     check_backend(workers, scheduler)  # before any output: a bad scheduler leaves nothing behind
-    folder = prepare_out_dir(out, f"compare_steps{steps}", overwrite, marker="compare.csv")
+    from gait_search.naming import folder_name
+
+    from walker import folders
+    from walker.io import remove_temporaries
+    from gait_search.compare import JOURNAL_NAME
+    from gait_search.results import replaces
+
+    folder = prepare_out_dir(out, folder_name("compare", geometry, rules, f"steps{steps}"), overwrite,
+                             marker="compare.csv", keep_leftover=True)
+    # every finished run goes to a journal in the hidden sibling at once; a stopped or killed run
+    # leaves it there, and the same command resumes from it (walker.folders)
+    partial = folders.partial_of(folder)
+    journal = partial / JOURNAL_NAME
     total = (len(names) + (dqn is not None)) * len(seed_list)
     with progress_bar("compare", total=total) as update:
         result = run_compare(steps, seed_list, names, overrides, dqn, geometry, params, rules, workers,
-                             progress=lambda d, t: update(d, t), scheduler=scheduler)
-    paths = write_compare(result, folder)
+                             progress=lambda d, t: update(d, t), scheduler=scheduler, journal=journal)
+    if result.resumed:
+        print(f"compare: resumed {result.resumed} finished runs from {partial}, left by a run that was stopped",
+              file=sys.stderr)
     _print_compare(result)
+    if result.interrupted:
+        print(f"walker: interrupted: the {len(result.rows)} finished runs are kept in {journal}; run the same "
+              "command again to finish the comparison", file=sys.stderr)
+        raise typer.Exit(130)
+    remove_temporaries(partial)  # a killed run may have been writing these files already
+    names_written = {kind: path.name for kind, path in write_compare(result, partial).items()}
+    journal.unlink()
+    folders.commit(partial, folder, replaces(folder), marker="compare.csv")
+    paths = {kind: folder / name for kind, name in names_written.items()}
     print(f"compare: {len(result.rows)} runs in {result.wall_seconds:.1f} s -> {paths['csv']}"
           + (f", {paths['figure']}" if "figure" in paths else ""))
-    if result.interrupted:
-        print(f"walker: interrupted: the finished runs are in {paths['csv']}", file=sys.stderr)
-        raise typer.Exit(130)
 
 
 def _print_compare(result) -> None:
@@ -267,16 +314,18 @@ def _print_analysis(a: dict, source: str) -> None:
     t.add_row("distance_x", num(a["distance_x"]))
     t.add_row("mean speed (distance / step)", num(a["mean_speed"]))
     if a["period"] is None:
-        t.add_row("period", "none (no periodic tail)")
-    else:
-        t.add_row("period (legs)", str(a["period"]))
-        t.add_row("gait cycle (modes)", str(a["cycle"]))
+        t.add_row("command period", "none (no periodic tail)")
+    else:  # both in steps (one command per step), whatever the leg cap: see gait_search.analysis
+        p, cycle = a["period"], a["cycle"]
+        t.add_row("command period (steps)", f"{p}: the commands repeat every {p} step{'s' if p > 1 else ''}")
+        t.add_row("gait cycle (steps)", "none: the stance pattern does not repeat" if cycle is None else
+                  f"{cycle}: commands and stance repeat" + (f" ({cycle // p} command periods)" if cycle != p else ""))
         t.add_row("periodic window", f"commands {a['periodic_start']}..{a['periodic_end'] - 1} "
                                      f"(transient {a['transient_steps']}, {a['periodic_fraction']:.0%} of the gait)")
-        if a.get("cycle_commands") is not None:
-            t.add_row("cycle (commands)", " ".join("+".join(map(str, c)) or "0" for c in a["cycle_commands"]))
-        elif a["cycle_legs"] is not None:
-            t.add_row("cycle (legs)", " ".join(map(str, a["cycle_legs"])))
+        cycle_commands = a.get("cycle_commands") or [[leg] if leg else [] for leg in a["cycle_legs"] or []]
+        if cycle_commands:
+            t.add_row(f"one gait cycle ({len(cycle_commands)} commands)",
+                      " ".join("+".join(map(str, c)) or "0" for c in cycle_commands))
         if a["steady_speed"] is not None:
             w = a["steady_window"]
             t.add_row("steady speed", f"{a['steady_speed']:.6f} per step (x[{w[1]}] - x[{w[0]}] over {w[1] - w[0]} steps)")

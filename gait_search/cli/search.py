@@ -12,13 +12,15 @@ from gait_search.cli import app
 from gait_search.cli.common import format_seconds, planner_command, settings_options
 
 
-def write_plan_folder(plan, out, animation: bool, fps: int) -> None:
-    """Write a plan's result folder, with a progress bar while the pictures are drawn."""
+def write_plan_folder(plan, out, animation: bool, fps: int, frames=None) -> None:
+    """Write a plan's result folder, with a progress bar while the pictures are drawn (and one
+    line first when they show a window of a long walk)."""
     from gait_search.results import write_plan
-    from gait_search.cli.progress import progress_bar
+    from gait_search.cli.progress import progress_bar, window_notice
 
+    window_notice(frames, len(plan.legs) + 1)
     with progress_bar("drawing", total=len(plan.legs) + 1) as update:
-        write_plan(plan, out, animation=animation, fps=fps, progress=lambda i, n: update(i, n))
+        write_plan(plan, out, animation=animation, fps=fps, progress=lambda i, n: update(i, n), frames=frames)
 
 
 def summary(plan) -> str:
@@ -37,20 +39,22 @@ def run_planner(planner: registry.Planner, settings, run, geometry, params, rule
     saying what was kept (exit 130).
     """
     from gait_search.domain import Problem
+    from gait_search.naming import folder_name
     from gait_search.results import WriteInterrupted, prepare_out_dir
     from gait_search.cli.progress import progress_bar
 
     name = planner.name
     problem = Problem(geometry, params, rules, run.steps)
-    out = prepare_out_dir(run.out, f"{name}_{planner.label(settings, problem)}_steps{run.steps}_seed{run.seed}",
-                          run.overwrite)
+    default = folder_name(name, geometry, rules, planner.label(settings, problem), f"steps{run.steps}",
+                          f"seed{run.seed}")
+    out = prepare_out_dir(run.out, default, run.overwrite)
     try:
         with progress_bar(f"{name} planning", total=run.steps) as update:
             plan = planner.plan(problem, settings, run.seed, update)
     except KeyboardInterrupt:
         raise interrupted("before the plan was made: nothing was saved") from None
     try:
-        write_plan_folder(plan, out, run.animation, run.fps)
+        write_plan_folder(plan, out, run.animation, run.fps, run.frames)
     except WriteInterrupted as stop:
         missing = ", ".join(stop.missing)
         hint = f"; make the animation with: walker render {out}" if "animation.gif" in stop.missing and \

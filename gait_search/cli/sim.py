@@ -31,7 +31,9 @@ def simulate(
     """
     from walker.commands import commands_as_lists, one_leg_view, parse_commands
     from walker.errors import WalkerInputError
+    from gait_search.cli.common import check_seed
 
+    check_seed(seed)
     if (legs is None) == (legs_file is None):
         raise WalkerInputError("give the legs with exactly one of --legs or --legs-file")
     if legs_file is not None:
@@ -114,7 +116,9 @@ def noisy(
     import dataclasses
 
     from walker.model import noisy_walk
+    from gait_search.cli.common import check_seed
 
+    check_seed(seed)
     folder = None
     if out is not None:
         from gait_search.noisy_runs import NOISY_CSV

@@ -71,6 +71,9 @@ def playground(
         raise WalkerInputError(f"--port must be 0..65535, not {port}")
     if horizon < 1:
         raise WalkerInputError(f"--horizon must be >= 1, not {horizon}")
+    from gait_search.cli.common import check_seed
+
+    check_seed(seed)
     entry = get(planner)
     settings = {}
     for item in set_ or []:

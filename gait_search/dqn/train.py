@@ -50,7 +50,7 @@ class TrainResult:
     Attributes:
         best_eval_distance, best_episode: the best greedy evaluation and the episode it followed.
         episodes_done: episodes finished (fewer than configured when interrupted).
-        interrupted: stopped by Ctrl-C (a checkpoint was written).
+        interrupted: stopped by Ctrl-C.
         seconds: wall time of the training loop (all sessions of the run together).
         history: one dict per finished episode (the rows of ``training.csv``).
         visits: gait state -> how many steps the training walkers spent in it.
@@ -63,6 +63,7 @@ class TrainResult:
     seconds: float
     history: list[dict]
     visits: dict[int, int] = field(default_factory=dict)
+    checkpoint_current: bool = True  # False: a second Ctrl-C; checkpoint.pt is the last periodic one (if any)
 
 
 def train_dqn(state: TrainingState, out_dir: str | Path | None = None, progress: Callable | None = None,
@@ -180,7 +181,7 @@ def train_dqn(state: TrainingState, out_dir: str | Path | None = None, progress:
         write_training_csv(state.history, out / CSV_NAME)
         plot_training(state.history, out / TRAINING_PNG, best_known=_best_known(state.problem, cfg.eval_steps))
     return TrainResult(at.best_eval, at.best_episode, at.episode, interrupted, at.seconds, list(state.history),
-                       state.visits.as_dict())
+                       state.visits.as_dict(), checkpoint_current=not hard)
 
 
 def _gradient_step(state: TrainingState) -> tuple[float, float]:

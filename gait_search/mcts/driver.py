@@ -20,7 +20,7 @@ from walker.layout import observation_size
 from walker.rules import binomial_table
 from gait_search.configs import MCTSConfig
 from gait_search.domain import NO_COMMAND, NO_LEGAL_COMMAND, Problem, domain_execute
-from gait_search.mcts.incumbent import UNPLANNED, complete_plan, fortify
+from gait_search.mcts.incumbent import COMPLETION_WINDOW, UNPLANNED, Incumbent, complete_plan, fortify, shift_plan
 from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_CODES
 from gait_search.mcts.search import Scratch, Settings, choose, choose_arrays, simulate
 from gait_search.mcts.tree import (ENUMERATE_MAX_CHILDREN, UNEXPANDED, Tree, command_count, grown, new_tree,
@@ -30,6 +30,7 @@ from gait_search.rng import make_rng
 
 INCUMBENT_STREAM = 1  # make_rng stream of the incumbent's greedy completions
 TIME_BUDGET_CHUNK = 32  # simulations between two looks at the clock in time-budget mode
+LEAST_SHARE = 0.25  # of its budget, a time-budget step keeps at least this much while it pays back a debt
 
 
 def settings_for(problem: Problem, config: MCTSConfig, p_chance: float = 0.0, max_legs: int | None = None) -> Settings:
@@ -50,7 +51,7 @@ def scratch_for(problem: Problem, net: tuple) -> Scratch:
     size = problem.initial_state().shape[0]
     width = slots_per_node(n, problem.rules.max_legs, problem.rules.allow_empty)
     return Scratch(np.empty(size), np.empty(size), np.zeros(n), np.empty(n), np.empty(ENUMERATE_MAX_CHILDREN, np.int64),
-                   np.empty(width), binomial_table(n), np.empty((n + 1) ** 2), np.empty(observation_size(n), np.float32),
+                   np.empty(width), binomial_table(n), np.empty(observation_size(n), np.float32),
                    np.empty(observation_size(n) + 1), np.empty(net[3].shape[0]), np.empty(net[3].shape[0]))
 
 
@@ -88,41 +89,65 @@ class SearchTree:
         self.tree, self.spare = self.spare, self.tree
 
 
-class Incumbent:
-    """The fortified rollout's incumbent plan (:mod:`.incumbent`): a complete command sequence to the
-    horizon and its exact return under the model with reliable commands (the most likely outcome).
+class StepBudget:
+    """``--time-budget``: everything a step does (the incumbent's shift, the simulations, the
+    candidates, the real step and the tree's reroot) fits its ``seconds``.
 
-    The first is the better of the greedy plan under the rules' cap and the greedy plan of one leg
-    per step (legal under any cap), so the loop never starts below one cirrus at a time.
+    The step's deadline leaves room for what comes after the candidates (as long as it took at
+    the step before); the simulations stop where the candidates, at their last measured cost,
+    still fit (but get at least half of the step, and all of it when not one candidate fits in the
+    other half), and run in chunks sized to end in time (at most
+    :data:`TIME_BUDGET_CHUNK`, at least one simulation a step); the candidates are offered one at
+    a time while the next one is expected to end in time. So a walk of T steps searches for at
+    most about ``T x seconds`` plus the first plan (one completion window) and, per step, whatever
+    one simulation costs beyond the budget (budgets below one simulation, tens of microseconds,
+    cannot be kept). A step that overran (the machine was busy elsewhere, a clock check came late)
+    leaves a debt that the next steps pay back out of their own budgets (each keeps at least
+    :data:`LEAST_SHARE` of it), so the bound holds for the walk, not only on a quiet machine.
     """
 
-    def __init__(self, problem: Problem, config: MCTSConfig, cfg: Settings, scratch: Scratch, state: np.ndarray, seed):
-        # its own random stream (greedy ties): the tree's draws stay those of the search without it
-        self.problem, self.config, self.cfg, self.scratch = problem, config, cfg, scratch
-        self.rng = make_rng(seed, INCUMBENT_STREAM)
-        self.model = problem.reliable_kernel_params()
-        self.value = -np.inf
-        self.improvements = 0
-        for cap in dict.fromkeys((problem.rules.max_legs, 1)):  # (one plan when the cap is one leg)
-            plan = np.full(problem.steps, UNPLANNED, np.int64)
-            value = float(complete_plan(state, 0, problem.previous_command, plan, 0, self.model,
-                                        settings_for(problem, config, max_legs=cap), self.rng, scratch))
-            if cap == problem.rules.max_legs or value > self.value:
-                self.plan, self.value = plan, value
-        self.work, self.path = np.empty_like(self.plan), np.empty_like(self.plan)
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+        self.per_simulation = 0.0  # seconds per simulation, as last measured
+        self.tail = 0.0  # seconds from the candidates' end to the step's, at the step before
+        self.debt = 0.0  # seconds the steps so far took beyond their budgets (never below 0)
 
-    def reevaluate(self, state: np.ndarray, t: int, previous_command: int) -> None:
-        """Its return from the real state (a failed toggle moves it; an illegal command is re-completed)."""
-        self.value = float(complete_plan(state, t, previous_command, self.plan, self.problem.steps - t, self.model,
-                                         self.cfg, self.rng, self.scratch))
+    def begin(self) -> None:
+        self.started = time.perf_counter()
+        allowance = max(LEAST_SHARE * self.seconds, self.seconds - self.debt)
+        self.deadline = self.started + allowance - self.tail
 
-    def offer(self, tree: Tree) -> int:
-        """Let the tree's candidates challenge it; returns the command to execute now (``NO_LEGAL_COMMAND``: none)."""
-        value, replaced = fortify(tree, 0, self.model, self.config.candidates, self.cfg, self.rng, self.scratch,
-                                  self.plan, self.value, self.work, self.path)
-        self.value = float(value)
-        self.improvements += int(replaced)
-        return int(self.plan[tree.step[0]]) if np.isfinite(self.value) else NO_LEGAL_COMMAND
+    def search(self, search: SearchTree, simulate_more, candidate_seconds: float, candidates: int) -> None:
+        """Grow ``search`` by ``simulate_more(count)`` (returning the new node count) until its share
+        ends: all of the step when not even one candidate (``candidate_seconds`` each, as last
+        measured) would fit in half of it, else what leaves room for the ``candidates``."""
+        half = self.started + 0.5 * (self.deadline - self.started)
+        if candidates == 0 or self.deadline - candidate_seconds < half:
+            until = self.deadline
+        else:
+            until = max(half, self.deadline - candidate_seconds * candidates)
+        done = 0
+        while True:
+            now = time.perf_counter()
+            room = until - now
+            if done and room < self.per_simulation:
+                break
+            want = 1 if self.per_simulation <= 0 else int(min(TIME_BUDGET_CHUNK, max(1.0, room / self.per_simulation)))
+            search.ensure(want)
+            before = search.n_nodes
+            search.n_nodes = int(simulate_more(want))
+            self.per_simulation = (time.perf_counter() - now) / want
+            done += want
+            if search.n_nodes == before:
+                break  # nothing left to expand
+
+    def searched(self) -> None:
+        self.candidates_end = time.perf_counter()
+
+    def end(self) -> None:
+        now = time.perf_counter()
+        self.tail = now - self.candidates_end
+        self.debt = max(0.0, self.debt + (now - self.started) - self.seconds)
 
 
 def value_args(problem: Problem, config: MCTSConfig) -> tuple:
@@ -154,8 +179,13 @@ def _load_kernels(problem: Problem, config: MCTSConfig, cfg: Settings, scratch: 
     domain_execute(state.copy(), NO_COMMAND, toggle_draws(problem.params.p_switch, [NO_COMMAND], np.random.default_rng(0))[0],
                    prm)
     plan = np.full(problem.steps, UNPLANNED, np.int64)
-    value = complete_plan(state, 0, NO_COMMAND, plan, 0, prm, cfg, rng.copy(), scratch)
-    fortify(search.tree, 0, prm, 1, cfg, rng.copy(), scratch, plan, value, plan.copy(), plan.copy())
+    rings = [np.empty((COMPLETION_WINDOW + 1, state.shape[0])), np.empty(COMPLETION_WINDOW + 1)]
+    played = np.zeros(1, np.int64)
+    value = complete_plan(state, 0, NO_COMMAND, plan, 0, prm, cfg, rng.copy(), scratch, *rings, played)
+    if problem.steps > 1:
+        shift_plan(1, 1, plan, prm, cfg, rng.copy(), scratch, *rings, played)
+    fortify(search.tree, 0, prm, 0, 1, cfg, rng.copy(), scratch, plan, value, plan.copy(), plan.copy(), *rings,
+            *(r.copy() for r in rings), played)
 
 
 def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | None = 0, progress=None) -> Plan:
@@ -174,6 +204,7 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
     cfg = settings_for(problem, config, p_switch if chance else 0.0)
     final_mode = FINAL_CODES[config.final]
     chunk = config.simulations if config.time_budget is None else TIME_BUDGET_CHUNK
+    budget = None if config.time_budget is None else StepBudget(config.time_budget)
     state = problem.initial_state()
     values = value_args(problem, config)
     scratch = scratch_for(problem, values[0])
@@ -184,31 +215,35 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
     _load_kernels(problem, config, cfg, scratch, prm, state, rng, values)
     reuse = config.reuse and not chance  # a chance tree is rebuilt every step: the real outcome picks a subtree
     t_start = time.perf_counter()
-    incumbent = Incumbent(problem, config, cfg, scratch, state, seed) if config.plan_completion == "greedy" else None
+    incumbent = None
+    if config.plan_completion == "greedy":
+        one_leg = None if problem.rules.max_legs == 1 else settings_for(problem, config, max_legs=1)
+        incumbent = Incumbent(problem, config.candidates, cfg, one_leg, scratch, state,
+                              make_rng(seed, INCUMBENT_STREAM))
     # the fortified search and chance nodes plan for the likely outcome (commands succeed), like the closed-loop beam
     tree_prm = problem.reliable_kernel_params() if incumbent is not None or chance else prm
     try:
         for t in range(problem.steps):
-            step_start = time.perf_counter()
-            done = 0
-            while True:
-                want = chunk if config.time_budget is not None else config.simulations - done
-                search.ensure(want)
-                before = search.n_nodes
-                search.n_nodes = int(simulate(search.tree, search.n_nodes, 0, want, tree_prm, cfg, rng, scratch,
-                                              *values))
-                done += want
-                if config.time_budget is None:
-                    if done >= config.simulations:
-                        break
-                elif time.perf_counter() - step_start >= config.time_budget or search.n_nodes == before:
-                    break
-            tree = search.tree
+            if budget is not None:
+                budget.begin()
             previous = commands[-1] if commands else problem.previous_command
-            command = NO_LEGAL_COMMAND
             if incumbent is not None:
                 incumbent.reevaluate(state, t, previous)
-                command = incumbent.offer(tree)
+            if budget is None:
+                search.ensure(config.simulations)
+                search.n_nodes = int(simulate(search.tree, search.n_nodes, 0, config.simulations, tree_prm, cfg, rng,
+                                              scratch, *values))
+            else:
+                budget.search(search, lambda want: simulate(search.tree, search.n_nodes, 0, want, tree_prm, cfg, rng,
+                                                            scratch, *values),
+                              0.0 if incumbent is None else incumbent.candidate_seconds,
+                              0 if incumbent is None else max(config.candidates, 1))
+            tree = search.tree
+            command = NO_LEGAL_COMMAND
+            if incumbent is not None:
+                command = incumbent.offer(tree, None if budget is None else budget.deadline)
+            if budget is not None:
+                budget.searched()
             if command == NO_LEGAL_COMMAND:
                 if chance:
                     command = int(choose(tree, 0, final_mode, cfg, rng))
@@ -228,6 +263,8 @@ def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | No
                 search = SearchTree(problem, search.capacity, state, t + 1, command)
             if progress is not None:
                 progress(t + 1, problem.steps)
+            if budget is not None:
+                budget.end()
     except KeyboardInterrupt:
         interrupted = True
     elapsed = time.perf_counter() - t_start

@@ -2,48 +2,98 @@
 
 A depth-limited search optimises its window, and a window optimised well cashes in stretch at its
 edge at the expense of the steps after it: more simulations, worse gait. The planner therefore
-keeps an *incumbent*, a complete command sequence to the horizon with its exact return, and
-executes its first command. After every search each expanded root child proposes a candidate: the
-best path stored below it (the child with the best backed-up value, all the way down), completed
-by the lag-aware greedy policy (:func:`gait_search.mcts.proposal.greedy_command`) to the horizon.
-A candidate replaces the incumbent only if its exact return is larger, so the executed gait is
-never worse than greedy nor than any complete plan ever evaluated, and more simulations can only
-add or improve candidates.
+keeps an *incumbent*, a command sequence with its exact return, and executes its first command.
+After every search each expanded root child proposes a candidate: the best path stored below it
+(the child with the best backed-up value, all the way down), completed by the lag-aware greedy
+policy (:func:`gait_search.mcts.proposal.greedy_command`). A candidate replaces the incumbent only
+if its exact return is larger, so more simulations can only add or improve candidates.
+
+**What is exact and what is bounded.** Plans are compared over the *completion window*: the next
+``min(steps left, COMPLETION_WINDOW)`` commands (100).
+
+* While the steps left fit the window (every walk of up to 100 steps, and the last 100 steps of
+  any walk) the comparison is over the rest of the horizon and exact: the executed gait is never
+  worse than the greedy plan nor than any complete plan ever evaluated, as before, and the
+  results are those of the full-horizon comparison, bit for bit.
+* On longer walks a plan's value is its exact x-gain over the window plus :func:`straight_on`,
+  the rest of the horizon walked at the window's own speed along the heading the window ends
+  with. The x-gain of a long walk is mostly decided by its heading (the fastest cycles turn the
+  cell about 0.24 rad per 1000 steps: repeated, they walk in a circle), which a window alone
+  does not see; the estimate makes the comparison pay for a heading the window leaves behind. A
+  candidate replaces the incumbent only if its value is larger from the same real state, so the
+  guarantee holds window by window in that value: more search never makes the chosen window's
+  value worse. The commands after the window are the greedy policy's, filled in one per step as
+  the window moves on.
+* The incumbent is kept and shifted, never recomputed: when the real step went as planned (always
+  with reliable commands) its stored states and step gains move on with it, and only the one
+  command entering the window is completed (:func:`shift_plan`). Only a failed toggle (the real
+  state is not the planned one) replays the window from the real state. A step costs
+  ``O(candidates x depth x window)`` whatever the horizon, and the shifted value equals a full
+  replay's bit for bit (the same sum of the same gains, in the same order).
 
 Plans are evaluated with the model ``prm`` the caller passes (with ``p_switch = 1``: the most
 likely outcome), commands indexed by absolute step (``plan[t]`` is the command after ``t``
-commands; ``UNPLANNED`` where the greedy policy is to fill in).
+commands; ``UNPLANNED`` where the greedy policy is to fill in). The states and gains along a plan
+live in rings of ``COMPLETION_WINDOW + 1`` rows indexed by ``step % rows``.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from numba import njit
 
+from walker.layout import CX, CY, THETA
 from gait_search.domain import NO_LEGAL_COMMAND, domain_is_legal, domain_step
 from gait_search.mcts.proposal import greedy_command
 from gait_search.mcts.tree import copy_state, legal_children, q_value
 
 IMPROVEMENT = 1e-12  # a candidate must beat the incumbent by more than this (float noise is no gain)
 UNPLANNED = NO_LEGAL_COMMAND  # a plan entry the greedy completion fills (0 is the empty command)
+COMPLETION_WINDOW = 100  # commands over which plans are compared (module docstring: exact up to it)
+
+
+@njit(cache=True, inline="always")
+def window_end(t0, horizon):
+    """The end of the completion window that starts after ``t0`` commands."""
+    return min(horizon, t0 + COMPLETION_WINDOW)
 
 
 @njit(cache=True)
-def complete_plan(s0, t0, previous_command, plan, n_given, prm, cfg, rng, sc):
+def straight_on(s_start, s_end, t0, end, horizon):
+    """What a window from ``s_start`` (after ``t0`` commands) to ``s_end`` (after ``end``) leaves the
+    rest of the horizon: its own speed (the centre's path over the window, per step) kept for the
+    ``horizon - end`` steps after it, along the heading it ends with, as x-gain. 0 when the window
+    reaches the horizon."""
+    if end >= horizon or end <= t0:
+        return 0.0
+    speed = np.hypot(s_end[CX] - s_start[CX], s_end[CY] - s_start[CY]) / (end - t0)
+    return (horizon - end) * speed * np.cos(s_end[THETA])
+
+
+@njit(cache=True)
+def complete_plan(s0, t0, previous_command, plan, n_given, prm, cfg, rng, sc, states, gains, work):
     """Play ``plan[t0:t0 + n_given]`` from ``s0`` while each is legal, then the lag-aware greedy
-    policy to the horizon; ``plan[t0:horizon]`` become the commands played. Returns the plan's
-    exact return (the x-gain from ``s0``), or ``-inf`` when it runs out of legal commands.
+    policy to the end of the completion window; ``plan[t0:end]`` become the commands played, the
+    rings ``states`` and ``gains`` their states (before each, and at ``end``) and step gains;
+    ``work[0]`` counts the commands played (the planner's work, which tests hold to the window).
+    Returns the plan's value: its exact x-gain from ``s0`` over the window (plus :func:`straight_on`
+    when the window ends before the horizon), or ``-inf`` when it runs out of legal commands.
 
     A command that is illegal (its state moved: a failed toggle) truncates the given part there.
     """
     s = sc.state
     copy_state(s, s0)
+    rows = gains.shape[0]
     value = 0.0
     prev = previous_command
     following = True
-    for t in range(t0, cfg.horizon):
+    end = window_end(t0, cfg.horizon)
+    for t in range(t0, end):
+        copy_state(states[t % rows], s)
         count = legal_children(s, prev, cfg.min_attached, cfg.no_repeat, cfg.max_legs, cfg.allow_empty, cfg.list_all,
-                               sc.binom, sc.cum, sc.listed)
+                               sc.binom, sc.listed)
         if count == 0:
             return -np.inf
         command = plan[t] if following and t < t0 + n_given else UNPLANNED
@@ -53,8 +103,42 @@ def complete_plan(s0, t0, previous_command, plan, n_given, prm, cfg, rng, sc):
             command = greedy_command(s, prm, t, cfg.horizon, prev, cfg.min_attached, cfg.no_repeat, cfg.max_legs,
                                      cfg.allow_empty, count, sc.listed, rng, sc.trial, sc.draws, sc.keys)
         plan[t] = command
-        value += domain_step(s, command, prm, rng, sc.draws)
+        gains[t % rows] = domain_step(s, command, prm, rng, sc.draws)
+        work[0] += 1
+        value += gains[t % rows]
         prev = command
+    copy_state(states[end % rows], s)
+    if end < cfg.horizon:
+        value += straight_on(s0, s, t0, end, cfg.horizon)
+    return value
+
+
+@njit(cache=True)
+def shift_plan(t, planned_end, plan, prm, cfg, rng, sc, states, gains, work):
+    """The incumbent one real step on, as planned: the window ``[t, end)`` keeps the commands, states
+    and gains of ``[t, planned_end)`` and the greedy policy fills the rest from the stored state at
+    ``planned_end``. Returns the window's value (the same sum, in the same order, as a replay from
+    ``states[t]`` would give), or ``-inf`` when no command is legal."""
+    rows = gains.shape[0]
+    end = window_end(t, cfg.horizon)
+    s = sc.state
+    copy_state(s, states[planned_end % rows])
+    for k in range(planned_end, end):
+        prev = plan[k - 1]  # (k > 0: the step before t was executed)
+        count = legal_children(s, prev, cfg.min_attached, cfg.no_repeat, cfg.max_legs, cfg.allow_empty, cfg.list_all,
+                               sc.binom, sc.listed)
+        if count == 0:
+            return -np.inf
+        plan[k] = greedy_command(s, prm, k, cfg.horizon, prev, cfg.min_attached, cfg.no_repeat, cfg.max_legs,
+                                 cfg.allow_empty, count, sc.listed, rng, sc.trial, sc.draws, sc.keys)
+        gains[k % rows] = domain_step(s, plan[k], prm, rng, sc.draws)
+        work[0] += 1
+        copy_state(states[(k + 1) % rows], s)
+    value = 0.0
+    for k in range(t, end):
+        value += gains[k % rows]
+    if end < cfg.horizon:
+        value += straight_on(states[t % rows], states[end % rows], t, end, cfg.horizon)
     return value
 
 
@@ -73,28 +157,38 @@ def best_child(tree, node, gamma, use_max):
 
 
 @njit(cache=True)
-def fortify(tree, root, prm, n_candidates, cfg, rng, sc, incumbent, incumbent_return, work, path):
-    """Offer the candidates of the ``n_candidates`` best root children (by backed-up value; 0: all)
-    against the incumbent ``incumbent[step[root]:]`` worth ``incumbent_return``: each child's best
-    stored path and each of its prefixes, greedily completed (a prefix of length 1 is Bertsekas'
-    one-step rollout of the greedy policy; the whole path is what the window search found). The
-    best replaces the incumbent in place if it is better; ``work`` and ``path`` are scratch plans.
-    Returns ``(new incumbent return, whether a candidate replaced it)``.
-    """
-    t0 = tree.step[root]
+def candidate_order(tree, root, gamma, use_max):
+    """The root's slots, best backed-up value first (stable), and those values (``-inf``: not a candidate)."""
     n = tree.n_children[root]
-    window = np.full(n, -np.inf)  # root children's backed-up values; -inf: not a candidate
+    window = np.full(n, -np.inf)
     for j in range(n):
         c = tree.children[root, j]
         if c >= 0 and tree.visits[c] > 0:
-            window[j] = q_value(tree, c, cfg.gamma, cfg.use_max)
-    order = np.argsort(-window, kind="mergesort")
+            window[j] = q_value(tree, c, gamma, use_max)
+    return np.argsort(-window, kind="mergesort"), window
+
+
+@njit(cache=True)
+def fortify(tree, root, prm, first, stop, cfg, rng, sc, incumbent, incumbent_return, work, path, states, gains,
+            work_states, work_gains, played):
+    """Offer the candidates ranked ``first .. stop - 1`` among the root children (by backed-up value)
+    against the incumbent ``incumbent[step[root]:]`` worth ``incumbent_return``: each child's best
+    stored path and each of its prefixes, greedily completed (a prefix of length 1 is Bertsekas'
+    one-step rollout of the greedy policy; the whole path is what the window search found). The
+    best replaces the incumbent (and its rings ``states``, ``gains``) in place if it is better;
+    ``work``, ``path`` and the ``work_`` rings are scratch; ``played[0]`` counts the commands completed. Returns ``(new incumbent return, whether a
+    candidate replaced it, whether the ranks ran out before ``stop``)``.
+    """
+    t0 = tree.step[root]
+    end = window_end(t0, cfg.horizon)
+    order, window = candidate_order(tree, root, cfg.gamma, cfg.use_max)
     best = incumbent_return
     replaced = False
-    for i in range(n if n_candidates == 0 else min(n_candidates, n)):
+    rows = gains.shape[0]
+    for i in range(first, min(stop, order.shape[0])):
         j = order[i]
         if window[j] == -np.inf:
-            break
+            return best, replaced, True
         depth = 0
         node = tree.children[root, j]
         while node >= 0:
@@ -104,10 +198,93 @@ def fortify(tree, root, prm, n_candidates, cfg, rng, sc, incumbent, incumbent_re
         for d in range(depth, 0, -1):  # the whole path, then each shorter prefix: less window-exploiting
             for k in range(d):
                 work[t0 + k] = path[k]
-            value = complete_plan(tree.states[root], t0, tree.action[root], work, d, prm, cfg, rng, sc)
+            value = complete_plan(tree.states[root], t0, tree.action[root], work, d, prm, cfg, rng, sc, work_states,
+                                  work_gains, played)
             if value > best + IMPROVEMENT:
                 best = value
                 replaced = True
-                for t in range(t0, cfg.horizon):
+                for t in range(t0, end):
                     incumbent[t] = work[t]
-    return best, replaced
+                    copy_state(states[t % rows], work_states[t % rows])
+                    gains[t % rows] = work_gains[t % rows]
+                copy_state(states[end % rows], work_states[end % rows])
+    return best, replaced, stop >= order.shape[0]
+
+
+class Incumbent:
+    """The fortified rollout's incumbent plan: a command sequence over the completion window and its
+    exact return under the model with reliable commands (the most likely outcome), kept and shifted
+    from step to step (module docstring).
+
+    The first is the better of the greedy plan under the rules' cap (``cfg``) and the greedy plan
+    of one leg per step (``one_leg``: legal under any cap), so the loop never starts below one
+    cirrus at a time. ``candidates``: root children offered per search (0: all).
+    """
+
+    def __init__(self, problem, candidates: int, cfg, one_leg, scratch, state: np.ndarray, rng):
+        # its own random stream (greedy ties): the tree's draws stay those of the search without it
+        self.candidates, self.cfg, self.scratch, self.rng = candidates, cfg, scratch, rng
+        self.model = problem.reliable_kernel_params()
+        self.value = -np.inf
+        self.improvements = 0
+        self.replays = 0  # windows replayed from a real state that was not the planned one
+        rows, size = COMPLETION_WINDOW + 1, state.shape[0]
+        self.work_states, self.work_gains = np.empty((rows, size)), np.empty(rows)
+        self.played = np.zeros(1, np.int64)  # commands completed so far (initial plans, shifts, replays, candidates)
+        for settings in (cfg,) if one_leg is None else (cfg, one_leg):
+            plan, states, gains = np.full(problem.steps, UNPLANNED, np.int64), np.empty((rows, size)), np.empty(rows)
+            value = float(complete_plan(state, 0, problem.previous_command, plan, 0, self.model, settings, self.rng,
+                                        scratch, states, gains, self.played))
+            if settings is cfg or value > self.value:
+                self.plan, self.value, self.states, self.gains = plan, value, states, gains
+        self.work, self.path = np.empty_like(self.plan), np.empty_like(self.plan)
+        self.start, self.end = 0, int(window_end(0, cfg.horizon))  # the window planned: [start, end)
+        self.previous_command = problem.previous_command
+        self.candidate_seconds = 0.0  # the last candidate's completion time (time budgets)
+
+    def _as_planned(self, state: np.ndarray, t: int, previous_command: int) -> bool:
+        """Whether the walk reached step ``t`` as the incumbent planned (so its window can be shifted)."""
+        if not np.isfinite(self.value) or not self.start <= t <= self.start + 1 or t > self.end:
+            return False
+        before = self.plan[t - 1] if t > self.start else self.previous_command
+        return previous_command == before and np.array_equal(state, self.states[t % self.gains.shape[0]])
+
+    def reevaluate(self, state: np.ndarray, t: int, previous_command: int) -> None:
+        """Its return from the real state: shifted when the step went as planned, else replayed (a
+        failed toggle moves it; an illegal command is re-completed)."""
+        if self._as_planned(state, t, previous_command):
+            if t > self.start:
+                self.value = float(shift_plan(t, self.end, self.plan, self.model, self.cfg, self.rng, self.scratch,
+                                              self.states, self.gains, self.played))
+        else:
+            self.replays += 1
+            self.value = float(complete_plan(state, t, previous_command, self.plan, max(0, self.end - t), self.model,
+                                             self.cfg, self.rng, self.scratch, self.states, self.gains, self.played))
+        self.start, self.end, self.previous_command = t, int(window_end(t, self.cfg.horizon)), previous_command
+
+    def _fortify(self, tree, first: int, stop: int) -> bool:
+        value, replaced, exhausted = fortify(tree, 0, self.model, first, stop, self.cfg, self.rng, self.scratch,
+                                             self.plan, self.value, self.work, self.path, self.states, self.gains,
+                                             self.work_states, self.work_gains, self.played)
+        self.value = float(value)
+        self.improvements += int(replaced)
+        return bool(exhausted)
+
+    def offer(self, tree, deadline: float | None = None) -> int:
+        """Let the tree's candidates challenge it (with a ``deadline`` on :func:`time.perf_counter`:
+        one at a time, while the next one is expected to end in time); returns the command to
+        execute now (``NO_LEGAL_COMMAND``: none)."""
+        n = int(tree.n_children[0])
+        stop = n if self.candidates == 0 else min(self.candidates, n)
+        if deadline is None:
+            self._fortify(tree, 0, stop)
+        else:
+            for i in range(stop):
+                began = time.perf_counter()
+                if began + self.candidate_seconds > deadline:
+                    break
+                exhausted = self._fortify(tree, i, i + 1)
+                self.candidate_seconds = time.perf_counter() - began
+                if exhausted:
+                    break
+        return int(self.plan[tree.step[0]]) if np.isfinite(self.value) else NO_LEGAL_COMMAND

@@ -37,7 +37,7 @@ def playout_value(s, prm, t, stop, previous_command, greedy, cfg, rng, sc):
     prev = previous_command
     while t < stop:
         count = legal_children(sc.state, prev, cfg.min_attached, cfg.no_repeat, cfg.max_legs, cfg.allow_empty,
-                               cfg.list_all, sc.binom, sc.cum, sc.listed)
+                               cfg.list_all, sc.binom, sc.listed)
         if count == 0:
             return value
         if greedy:

@@ -29,8 +29,8 @@ from gait_search.mcts.chance import chance_backup, chance_q, decision_visits, dr
 from gait_search.mcts.leaf import evaluate, plays_leaf, static_leaf
 from gait_search.mcts.modes import FINAL_BEST, FINAL_VISITS
 from gait_search.mcts.proposal import DUPLICATE_LIMIT, marginals_into, sample_command, widening_allows
-from gait_search.mcts.tree import (ENUMERATE_MAX_CHILDREN, NOT_OPENED, UNEXPANDED, child_of, copy_state, init_node,
-                                   init_row, legal_children, q_of)
+from gait_search.mcts.tree import (ENUMERATE_MAX_CHILDREN, NOT_OPENED, UNEXPANDED, Tree, child_of, copy_state,
+                                   init_node, init_row, legal_children, q_of)
 from gait_search.rng import offer_max, randint
 
 
@@ -62,7 +62,6 @@ class Scratch(NamedTuple):
     listed: np.ndarray  # (ENUMERATE_MAX_CHILDREN,) legal commands of a playout state
     q: np.ndarray  # (W,) the children's Q at one node
     binom: np.ndarray  # (N+1, N+1) binomial table (legal-set sizes)
-    cum: np.ndarray  # ((N+1)^2,) legal-set sizes by command shape
     obs: np.ndarray  # the learned value's observation, features and hidden rows
     features: np.ndarray
     hidden1: np.ndarray
@@ -78,7 +77,7 @@ def is_listed(tree, node):
 def open_node(tree, node, prm, cfg, rng, sc):
     """Look at the legal set of ``node``: list it into its slots, or prepare its proposal."""
     count = legal_children(tree.states[node], tree.action[node], cfg.min_attached, cfg.no_repeat, cfg.max_legs,
-                           cfg.allow_empty, cfg.list_all, sc.binom, sc.cum, tree.commands[node])
+                           cfg.allow_empty, cfg.list_all, sc.binom, tree.commands[node])
     tree.n_legal[node] = count
     if count <= ENUMERATE_MAX_CHILDREN:
         list_slots(tree.children, tree.n_children, tree.n_open, node, count)
@@ -279,13 +278,36 @@ def backup_arrays(visits, value_sum, best_return, reward, parent, node, root, va
         node = parent[node]
 
 
-@njit(cache=True)
 def simulate(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim):
     """Run up to ``n_sims`` simulations from ``root``; returns the new node count.
 
     Stops early when the tree is full (a simulation adds at most one node). A problem whose every
     node lists its children and has no chance nodes (one leg per step) runs :func:`simulate_listed`.
+    The driver's entry: the tuples travel as their fields (:func:`_simulate_fields`).
     """
+    return _simulate_fields(n_nodes, root, n_sims, prm, rng, inv_len, rim, *tree, *cfg, *sc, *net)
+
+
+# where each tuple's fields end in :func:`_simulate_fields`' ``fields`` (globals: numba slices tuples by constants)
+_TREE_END = len(Tree._fields)
+_SETTINGS_END = _TREE_END + len(Settings._fields)
+_SCRATCH_END = _SETTINGS_END + len(Scratch._fields)
+
+
+@njit(cache=True)
+def _simulate_fields(n_nodes, root, n_sims, prm, rng, inv_len, rim, *fields):
+    """:func:`simulate_tuples` given the tuples field by field: numba types a tuple argument in Python
+    (~9 us a call for these 50 fields; a one-leg step's whole search is ~100 us), bare arrays in C."""
+    tree = Tree(*fields[:_TREE_END])
+    cfg = Settings(*fields[_TREE_END:_SETTINGS_END])
+    sc = Scratch(*fields[_SETTINGS_END:_SCRATCH_END])
+    net = fields[_SCRATCH_END:]
+    return simulate_tuples(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim)
+
+
+@njit(cache=True)
+def simulate_tuples(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim):
+    """:func:`simulate` (the kernel, for callers in numba)."""
     if cfg.list_all and cfg.p_chance <= 0.0:
         return simulate_listed(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim)
     capacity = tree.parent.shape[0]

@@ -159,12 +159,12 @@ def init_row(parent, action, step, visits, n_legal, n_open, n_children, reward, 
 
 
 @njit(cache=True, inline="always")
-def legal_children(s, previous_command, min_attached, no_repeat, max_legs, allow_empty, list_all, binom, cum, out):
+def legal_children(s, previous_command, min_attached, no_repeat, max_legs, allow_empty, list_all, binom, out):
     """The size of the legal set at ``s``; when it is at most ``ENUMERATE_MAX_CHILDREN`` its
     commands are listed into ``out`` too. ``list_all``: no legal set of this problem is larger,
     so the count is skipped."""
     if not list_all:
-        total = domain_legal_count(s, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom, cum)
+        total = domain_legal_count(s, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom)
         if total > ENUMERATE_MAX_CHILDREN:
             return np.int64(min(total, 2.0 ** 62))
     return domain_legal_commands(s, previous_command, min_attached, no_repeat, max_legs, allow_empty, out)

@@ -1,5 +1,6 @@
 """``sweep.png``: distance against the swept setting (every seed, and mean ± sample sd), from 0, with
-the best distance known (:mod:`gait_search.reference`) when the sweep is on the default problem."""
+the best distance known (:mod:`gait_search.reference`) when the sweep is on the default problem, and
+the search time in a panel of its own below."""
 
 from __future__ import annotations
 
@@ -38,8 +39,18 @@ def best_known_line(result: "SweepResult") -> dict:
     return out
 
 
+def sweep_problem(result: "SweepResult") -> str:
+    """The layout and the leg cap of a sweep in words (from its rows: every row records both)."""
+    from gait_search.naming import problem_phrase
+
+    row = result.rows[0] if result.rows else {}
+    return problem_phrase(row.get("geometry", "larson14"), int(row.get("max_legs", 1)))
+
+
 def sweep_figure(result: "SweepResult", path: str | Path) -> Path:
-    """``sweep.png``: distance mean +- sd against the swept value, search time on a second axis."""
+    """``sweep.png``: distance (every seed, mean +- sd, the best known) against the swept value, and
+    below it, in a panel of its own with the same x axis, the search time, so the eye compares
+    distances on the distance scale and times on theirs."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -49,9 +60,9 @@ def sweep_figure(result: "SweepResult", path: str | Path) -> Path:
     summary = result.summary()
     if not summary:
         raise WalkerInputError("no finished cell to plot")
-    fig = Figure(figsize=(7.5, 4.6), dpi=100)
+    fig = Figure(figsize=(7.5, 6.0), dpi=100)
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
+    ax, ax_time = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (2.3, 1.0)})
     numeric = all(isinstance(s["value"], (int, float)) and not isinstance(s["value"], bool) for s in summary)
     xs = [float(s["value"]) for s in summary] if numeric else list(range(len(summary)))
     cells = result.cells()
@@ -72,26 +83,26 @@ def sweep_figure(result: "SweepResult", path: str | Path) -> Path:
     top = max([c["distance_x"] for c in cells] + [s["distance_mean"] + s["distance_sd"] for s in summary]
               + list(best.values()))
     ax.set_ylim(min(0.0, min(c["distance_x"] for c in cells)) * 1.1, max(top, 1e-9) * 1.12)
-    ax.set_xlabel(AXIS_LABELS.get(result.variable, result.variable.replace("_", " ")))
-    ax.set_ylabel(length_label("distance x(T) − x(0)"), color="#1f5fa8")
-    if not numeric:
-        ax.set_xticks(xs)
-        ax.set_xticklabels([format_value(s["value"]) for s in summary])
-    ax.grid(True, lw=0.4, color="#dddddd")
-    ax2 = ax.twinx()
+    ax.set_ylabel(length_label("distance x(T) − x(0)"))
+    ax.legend(loc="lower right", fontsize=8, framealpha=0.85)
     scale, unit = (1e3, "ms") if max(s["seconds_mean"] for s in summary) < 1.0 else (1.0, "s")
-    ax2.errorbar(xs, [scale * s["seconds_mean"] for s in summary], yerr=[scale * s["seconds_sd"] for s in summary],
-                 color="#e8731a", marker="s", ms=4, lw=1.2, ls="--", capsize=3, label="search time (mean ± sd)")
-    ax2.set_ylabel(f"search time per run ({unit})", color="#e8731a")
-    ax2.set_ylim(bottom=0)
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="best", fontsize=8, framealpha=0.85)
+    ax_time.errorbar(xs, [scale * s["seconds_mean"] for s in summary],
+                     yerr=[scale * s["seconds_sd"] for s in summary], color="#e8731a", marker="s", ms=4, lw=1.2,
+                     capsize=3, label="search time (mean ± sd)")
+    ax_time.set_ylabel(f"search time\nper run ({unit})")
+    ax_time.set_ylim(bottom=0)
+    ax_time.legend(loc="upper left", fontsize=8, framealpha=0.85)
+    ax_time.set_xlabel(AXIS_LABELS.get(result.variable, result.variable.replace("_", " ")))
+    if not numeric:
+        ax_time.set_xticks(xs)
+        ax_time.set_xticklabels([format_value(s["value"]) for s in summary])
+    for a in (ax, ax_time):
+        a.grid(True, lw=0.4, color="#dddddd")
     steps = result.settings.get(HORIZON)
     n_seeds = len(result.seeds)
     extra = ", ".join(f"{k}={format_value(result.settings[k])}" for k in ("simulations", "width")
                       if k in result.settings)
-    title = f"{result.planner}: distance vs {result.variable}"
+    title = f"{result.planner} on {sweep_problem(result)}: distance vs {result.variable}"
     sub = f"{steps} steps, {n_seeds} seeds" if steps is not None and result.variable != HORIZON else f"{n_seeds} seeds"
     ax.set_title(f"{title}\n{sub}{', ' + extra if extra else ''}", fontsize=10)
     fig.tight_layout()

@@ -2,18 +2,30 @@
 
 Each finished cell is appended at once (flushed and fsync'ed), so Ctrl-C, a crash or a kill
 keeps every finished cell; the file is rewritten sorted and atomically at the start and the end of
-every run. A CSV of other settings is refused rather than mixed with this run's cells.
+every run. A CSV of other settings is refused rather than mixed with this run's cells. The last
+column, ``row_check``, is a digest of the row's other fields (but the measured ``search_seconds``):
+a row edited by hand no longer matches it and is refused (naming the line) rather than taken as a
+computed cell.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io as _io
 from pathlib import Path
 
 from walker.errors import WalkerInputError
 
 RESULT_COLUMNS = ("seed", "distance_x", "search_seconds")
+ROW_CHECK = "row_check"
+
+
+def row_check(header: list[str], row: dict) -> str:
+    """The digest of a row's reproducible fields (all but ``search_seconds``, the measured time, and
+    ``row_check``): 16 hex digits of SHA-256, so the column is as reproducible as the others."""
+    text = "\x1f".join(row[c] for c in header if c not in (ROW_CHECK, "search_seconds"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
 def sweep_columns(planner: str, names: list[str], variable: str, params, rules) -> list[str]:
@@ -22,17 +34,17 @@ def sweep_columns(planner: str, names: list[str], variable: str, params, rules) 
     model parameter is the first column only (not repeated among the fixed ones)."""
     fixed = ["planner"] + [n for n in names if n != variable]
     fixed += ["geometry", "geometry_digest"] + [k for k in params.to_dict() if k != variable] + list(rules.to_dict())
-    return [variable, *RESULT_COLUMNS, *fixed]
+    return [variable, *RESULT_COLUMNS, *fixed, ROW_CHECK]
 
 
 def read_rows(path: Path) -> tuple[list[str] | None, list[dict], int]:
-    """``(header, rows, dropped)`` of a sweep CSV; a torn last line is dropped (and counted)."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    """``(header, rows, dropped)`` of a sweep CSV; a torn last line is dropped (and counted), a row
+    edited by hand (its ``row_check`` does not match) is refused."""
+    from walker.io import read_text
+
+    if not path.exists():
         return None, [], 0
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WalkerInputError(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
+    text = read_text(path, what="sweep file")
     lines = text.splitlines(keepends=True)
     if not lines:
         return None, [], 0
@@ -61,8 +73,15 @@ def read_rows(path: Path) -> tuple[list[str] | None, list[dict], int]:
         if last and torn_tail:
             dropped += 1  # the final newline never made it: the row may be cut short
             continue
+        if ROW_CHECK in row and row[ROW_CHECK] != row_check(header, row):
+            raise WalkerInputError(f"{path}:{i}: this row was edited by hand (its {ROW_CHECK} does not match its "
+                                   "values); restore it, or delete the line to compute that cell again")
         rows.append(row)
     return header, rows, dropped
+
+
+def _fields(header: list[str], row: dict) -> list[str]:
+    return [row_check(header, row) if c == ROW_CHECK else row[c] for c in header]
 
 
 def _csv_text(header: list[str], rows: list[dict]) -> str:
@@ -70,13 +89,13 @@ def _csv_text(header: list[str], rows: list[dict]) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for r in rows:
-        w.writerow([r[c] for c in header])
+        w.writerow(_fields(header, r))
     return buf.getvalue()
 
 
 def _row_line(header: list[str], row: dict) -> str:
     buf = _io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow([row[c] for c in header])
+    csv.writer(buf, lineterminator="\n").writerow(_fields(header, row))
     return buf.getvalue()
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,8 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from walker.errors import WalkerInputError
+from walker.io import append_durably, remove_temporaries
 from gait_search import registry
-from gait_search.cells import check_backend, run_cells
+from gait_search.cells import check_backend, run_cells_or_fault
 from gait_search.registry import HORIZON
 from gait_search.setting_fields import type_of
 from gait_search.stats import sample_sd
@@ -98,36 +98,58 @@ def summarize(cells: list[dict], values) -> list[dict]:
     return out
 
 
-def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11), seeds=range(10),
-              steps: int = 15, settings: dict | None = None, geometry=None, params=None, rules=None,
-              out_dir: str | Path = ".", workers: int | None = None, overwrite: bool = False,
-              progress=None, scheduler: str | None = None) -> SweepResult:
-    """Run every (value, seed) cell not yet in ``out_dir/sweep.csv``; see the module docstring.
+@dataclass
+class SweepPlan:
+    """A sweep checked and laid out, before any cell runs: its typed values and seeds, each value's
+    settings and problem, the CSV header and the columns every row of it must share."""
 
-    Args:
-        planner: a planner of the registry (``mcts``, ``beam``, ``greedy``, ``random``, ``cmaes``).
-        variable: the swept setting: any setting of the planner, ``steps`` (the horizon), or a model
-            parameter of :class:`walker.params.WalkerParams` (``p_switch``, ``eta``, ...: it replaces
-            that field of ``params`` in every cell).
-        values: its values (text or typed).
-        seeds: the seeds of every value.
-        steps: the horizon (unless ``variable == "steps"``).
-        settings: fixed planner settings that differ from the defaults (name -> value).
-        geometry, params, rules: the problem (defaults: Larson's layout, the study's model and rules).
-        out_dir: the folder of ``sweep.csv`` (created).
-        workers: worker processes (default ``os.cpu_count()``; 1 = in this process).
-        overwrite: discard the rows already in ``sweep.csv`` instead of resuming.
-        progress: ``progress(done, total)`` after every finished cell.
-        scheduler: a Dask scheduler address (``tcp://HOST:PORT``) to run the cells on instead of
-            the local pool (:func:`gait_search.cells.run_cells`).
-    """
+    planner: str
+    variable: str
+    values: list
+    seeds: list[int]
+    per_value: dict
+    header: list[str]
+    fixed_cols: dict
+    settings: dict
+
+    def key(self, row: dict) -> tuple[str, int]:
+        return format_value(convert_value(self.planner, self.variable, row[self.variable])), int(row["seed"])
+
+    def resumable(self, path: Path) -> dict[tuple[str, int], dict]:
+        """The rows of ``path`` (a ``sweep.csv``) by cell, if it holds cells of this very sweep;
+        else :class:`WalkerInputError` saying how it differs."""
+        old_header, old_rows, _ = read_rows(path)
+        if old_header is not None and old_header != self.header:
+            if old_header and old_header[0] != self.variable:
+                why = f"it sweeps {old_header[0]!r}, this run sweeps {self.variable!r}"
+            else:
+                why = f"its columns differ ({_diff(old_header, self.header)})"
+            raise WalkerInputError(f"{path}: holds another sweep ({why}); choose another --out or pass --overwrite")
+        rows: dict[tuple[str, int], dict] = {}
+        for r in old_rows:
+            for col, want in self.fixed_cols.items():
+                if r[col] != want:
+                    raise WalkerInputError(f"{path}: holds a sweep with {col}={r[col]} (this run: {col}={want}); "
+                                           "choose another --out or pass --overwrite")
+            rows.setdefault(self.key(r), r)
+        return rows
+
+    def ordered(self, rows: dict) -> list[dict]:
+        return [rows[k] for k in sorted(rows, key=lambda k: (_sort_key(convert_value(self.planner, self.variable,
+                                                                                      k[0])), k[1]))]
+
+
+def plan_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11), seeds=range(10),
+               steps: int = 15, settings: dict | None = None, geometry=None, params=None, rules=None,
+               allow_unstable: bool = True) -> SweepPlan:
+    """Check a sweep's arguments (those of :func:`run_sweep`) and lay it out; nothing runs or is written.
+    A swept model parameter whose value makes the explicit step unstable is refused unless
+    ``allow_unstable`` (:meth:`walker.params.WalkerParams.check_model`)."""
     from walker.gait import GaitRules
     from walker.geometry import default_geometry
-    from walker.io import write_text
     from walker.params import WalkerParams
     from gait_search.domain import Problem
 
-    t0 = time.perf_counter()
     spec = registry.get(planner, "--planner")
     geometry = geometry or default_geometry()
     params = params or WalkerParams()
@@ -166,6 +188,10 @@ def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11
             horizon = v
         elif is_model:
             model = dataclasses.replace(params, **{variable: v})
+            try:
+                model.check_model(geometry, allow_unstable)
+            except WalkerInputError as exc:
+                raise WalkerInputError(f"--vary {variable}={format_value(v)}: {exc}") from None
         else:
             s[variable] = v
         if horizon < 1:
@@ -178,41 +204,59 @@ def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11
     fixed_cols.update({k: format_value(v) for k, v in fixed.items() if k != variable})
     fixed_cols.update({k: format_value(v) for k, v in params.to_dict().items() if k != variable})
     fixed_cols.update({k: format_value(v) for k, v in rules.to_dict().items()})
+    return SweepPlan(planner, variable, typed_values, seeds, per_value, header, fixed_cols,
+                     {k: v for k, v in fixed.items() if k != variable})
 
+
+def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11), seeds=range(10),
+              steps: int = 15, settings: dict | None = None, geometry=None, params=None, rules=None,
+              out_dir: str | Path = ".", workers: int | None = None, overwrite: bool = False,
+              progress=None, scheduler: str | None = None, allow_unstable: bool = True) -> SweepResult:
+    """Run every (value, seed) cell not yet in ``out_dir/sweep.csv``; see the module docstring.
+
+    Args:
+        planner: a planner of the registry (``mcts``, ``beam``, ``greedy``, ``random``, ``cmaes``).
+        variable: the swept setting: any setting of the planner, ``steps`` (the horizon), or a model
+            parameter of :class:`walker.params.WalkerParams` (``p_switch``, ``eta``, ...: it replaces
+            that field of ``params`` in every cell).
+        values: its values (text or typed).
+        seeds: the seeds of every value.
+        steps: the horizon (unless ``variable == "steps"``).
+        settings: fixed planner settings that differ from the defaults (name -> value).
+        geometry: the layout of the problem (default: Larson's 14 cirri).
+        params: the model parameters (default: the study's); a swept model parameter replaces its field.
+        rules: the gait rules (default: the study's).
+        out_dir: the folder of ``sweep.csv`` (created, and claimed: a second sweep on it is refused).
+        workers: worker processes (default ``os.cpu_count()``; 1 = in this process).
+        overwrite: discard the rows already in ``sweep.csv`` instead of resuming.
+        progress: ``progress(done, total)`` after every finished cell.
+        scheduler: a Dask scheduler address (``tcp://HOST:PORT``) to run the cells on instead of
+            the local pool (:func:`gait_search.cells.run_cells`).
+        allow_unstable: run swept model values whose explicit step is unstable (the CLI passes
+            ``--allow-unstable``).
+    """
+    from walker.folders import claim
+    from walker.io import write_text
+
+    t0 = time.perf_counter()
+    plan = plan_sweep(planner, variable, values, seeds, steps, settings, geometry, params, rules, allow_unstable)
+    variable, header, fixed_cols = plan.variable, plan.header, plan.fixed_cols
     check_backend(workers, scheduler)  # a bad pool size or scheduler is refused before any output
     out = Path(out_dir)
+    claim(out, create=True)
     out.mkdir(parents=True, exist_ok=True)
+    remove_temporaries(out)  # the unfinished writes of a killed run
     path = out / CSV_NAME
-    rows: dict[tuple[str, int], dict] = {}
-    if not overwrite:
-        old_header, old_rows, _ = read_rows(path)
-        if old_header is not None and old_header != header:
-            if old_header and old_header[0] != variable:
-                why = f"it sweeps {old_header[0]!r}, this run sweeps {variable!r}"
-            else:
-                why = f"its columns differ ({_diff(old_header, header)})"
-            raise WalkerInputError(f"{path}: holds another sweep ({why}); choose another --out or pass --overwrite")
-        for r in old_rows:
-            for col, want in fixed_cols.items():
-                if r[col] != want:
-                    raise WalkerInputError(f"{path}: holds a sweep with {col}={r[col]} (this run: {col}={want}); "
-                                           "choose another --out or pass --overwrite")
-            key = (format_value(convert_value(planner, variable, r[variable])), int(r["seed"]))
-            rows.setdefault(key, r)
-
-    def ordered() -> list[dict]:
-        return [rows[k] for k in sorted(rows, key=lambda k: (_sort_key(convert_value(planner, variable, k[0])),
-                                                             k[1]))]
-
-    write_text(path, _csv_text(header, ordered()))
+    rows = {} if overwrite else plan.resumable(path)
+    write_text(path, _csv_text(header, plan.ordered(rows)))
     tasks = []
-    for v in typed_values:
+    for v in plan.values:
         fv = format_value(v)
-        s, problem = per_value[fv]
-        for seed in seeds:
+        s, problem = plan.per_value[fv]
+        for seed in plan.seeds:
             if (fv, seed) not in rows:
                 tasks.append(((fv, seed), planner, s, problem, seed))
-    total = len(typed_values) * len(seeds)
+    total = len(plan.values) * len(plan.seeds)
     skipped = total - len(tasks)
     done = [skipped]
     if progress is not None:
@@ -221,22 +265,25 @@ def run_sweep(planner: str = "mcts", variable: str = "depth", values=range(1, 11
     fh = open(path, "a", encoding="utf-8", newline="")
     try:
         def on_done(key, res):
+            if key in rows:  # a cell delivered twice (a cluster worker lost after finishing it) counts once
+                return
             fv, seed = key
             row = dict(fixed_cols)
             row.update({variable: fv, "seed": str(seed), "distance_x": repr(res["distance_x"]),
                         "search_seconds": f"{res['search_seconds']:.6f}"})
             rows[key] = row
-            fh.write(_row_line(header, row))
-            fh.flush()
-            os.fsync(fh.fileno())
+            append_durably(fh, path, _row_line(header, row))
             done[0] += 1
             if progress is not None:
                 progress(done[0], total)
 
-        interrupted = run_cells(tasks, workers, on_done, scheduler)
+        interrupted = run_cells_or_fault(tasks, workers, on_done, scheduler,
+                                         lambda: f"{done[0]} of {total} cells are kept in {path}")
     finally:
-        fh.close()
-        write_text(path, _csv_text(header, ordered()))
-    settings_out = {k: v for k, v in fixed.items() if k != variable}
-    return SweepResult(path, planner, variable, typed_values, seeds, header, ordered(), done[0] - skipped,
-                       skipped, interrupted, time.perf_counter() - t0, settings_out)
+        try:
+            fh.close()
+        except OSError:
+            pass  # the rows that made it are whole lines; a torn last one is dropped on reading
+        write_text(path, _csv_text(header, plan.ordered(rows)))
+    return SweepResult(path, planner, variable, plan.values, plan.seeds, header, plan.ordered(rows),
+                       done[0] - skipped, skipped, interrupted, time.perf_counter() - t0, plan.settings)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from walker.errors import WalkerInputError
 
+MAX_VALUES = 100_000  # a range longer than this is a typo (no sweep runs a hundred thousand values)
+
 
 def parse_list(text: str, what: str) -> list[str]:
     """``"a,b, c"`` -> ``["a", "b", "c"]``; integer ranges ``"1-10"`` expand (``"1-4,8"`` too)."""
@@ -17,6 +19,9 @@ def parse_list(text: str, what: str) -> list[str]:
             a, b = int(lo), int(hi)
             if b < a:
                 raise WalkerInputError(f"{what}: range {part!r} runs backwards")
+            if b - a + 1 + len(out) > MAX_VALUES:
+                raise WalkerInputError(f"{what}: range {part!r} has {b - a + 1} values; at most {MAX_VALUES} are "
+                                       "allowed")
             out += [str(v) for v in range(a, b + 1)]
         else:
             out.append(part)
@@ -32,6 +37,8 @@ def parse_seeds(text) -> list[int]:
         n = int(text)
         if n < 1:
             raise WalkerInputError("--seeds: at least one seed is needed")
+        if n > MAX_VALUES:
+            raise WalkerInputError(f"--seeds: {n} seeds; at most {MAX_VALUES} are allowed")
         return list(range(n))
     seeds = []
     for v in parse_list(text, "--seeds"):
@@ -39,8 +46,8 @@ def parse_seeds(text) -> list[int]:
             seeds.append(int(v))
         except ValueError:
             raise WalkerInputError(f"--seeds: {v!r} is not an integer") from None
-    if any(s < 0 for s in seeds):
-        raise WalkerInputError("--seeds: seeds must be >= 0")
+    if any(not 0 <= s <= 2**63 - 1 for s in seeds):
+        raise WalkerInputError("--seeds: seeds must be integers 0..2^63-1")
     return sorted(set(seeds))
 
 

@@ -21,7 +21,7 @@ from gait_search.beam import beam_search
 from gait_search.configs import MCTSConfig
 from gait_search.domain import NO_COMMAND, Problem, domain_committed, domain_execute, domain_legal_commands
 from gait_search.mcts.driver import scratch_for, settings_for
-from gait_search.mcts.incumbent import UNPLANNED, complete_plan
+from gait_search.mcts.incumbent import COMPLETION_WINDOW, UNPLANNED, complete_plan
 from gait_search.rng import make_rng
 from gait_search.value.net import DEFAULT_MODEL, ValueNet, features_into, forward, n_features, placeholder, save
 
@@ -39,7 +39,9 @@ def _sample(problem: Problem, state, prev: int, steps_left: int, inv_len, rim, o
     """(features, target) of ``state`` (after the command ``prev``) with ``steps_left`` to go."""
     prm = problem.kernel_params()
     plan = np.full(steps_left, UNPLANNED, np.int64)
-    greedy = complete_plan(state, 0, prev, plan, 0, prm, cfg._replace(horizon=steps_left), tie_rng, scratch)
+    rings = np.empty((COMPLETION_WINDOW + 1, state.shape[0])), np.empty(COMPLETION_WINDOW + 1)  # (played states, gains)
+    greedy = complete_plan(state, 0, prev, plan, 0, prm, cfg._replace(horizon=steps_left), tie_rng, scratch, *rings,
+                           np.zeros(1, np.int64))
     x = np.empty(n_features(problem.n_cirri))
     features_into(state, prev, steps_left, inv_len, rim, prm, obs, x)
     if not np.isfinite(greedy):

@@ -88,14 +88,14 @@ def layout_payload(geometry) -> dict:
 def result_payload(path: str | Path, label: str | None = None) -> dict:
     """Load and replay one result (the project's loader, :func:`gait_search.results.replay_result`,
     so a bad file is refused exactly as everywhere else) and pack it for the viewer."""
-    from gait_search.results import replay_result, result_commands, result_path, result_title
+    from gait_search.results import record_title, replay_result, result_commands, result_path
 
     path = result_path(path)
     res, geometry, params, states = replay_result(path)
     n = geometry.n_cirri
     commands = result_commands(res, n, str(path))
     return states_payload(states, geometry, commands, label=label or path.parent.name,
-                          title=result_title(res["planner"], len(commands), float(states[-1, 0] - states[0, 0])),
+                          title=record_title(res, len(commands), float(states[-1, 0] - states[0, 0])),
                           planner=str(res["planner"]), rules=res.get("rules"), params=params.to_dict(),
                           seed=res.get("seed"))
 

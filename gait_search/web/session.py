@@ -39,7 +39,9 @@ class Session:
     """The walker of one playground.
 
     Args:
-        geometry, params, rules: the model and the gait rules the page obeys.
+        geometry: the layout of the cell on the page.
+        params: its model parameters.
+        rules: the gait rules the page obeys.
         seed: the seed of the failed toggles (``p_switch < 1``); shown on the page.
         planner: the registered planner that Suggest and Auto ask (:mod:`gait_search.registry`).
         planner_settings: its settings (names -> values), default its defaults.
@@ -228,13 +230,10 @@ class Session:
 
     def legal_count(self) -> float:
         """How many legal commands the current state has (0: the walker is stuck)."""
-        from walker.rules import binomial_table, legal_size_weights
+        from walker.rules import binomial_table, legal_count
 
-        if getattr(self, "_binom", None) is None:
-            self._binom = binomial_table(self.n)
-        cum = np.empty((self.n + 1) ** 2)
-        return float(legal_size_weights(self.gait_state(), self.n, self.previous_command, *self.rules.kernel_args,
-                                        self._binom, cum))
+        return float(legal_count(self.gait_state(), self.n, self.previous_command, *self.rules.kernel_args,
+                                 binomial_table(self.n)))
 
     def summary(self) -> dict:
         """The settings the page shows (rules, physics, seed, planner)."""
@@ -275,6 +274,7 @@ class Session:
         write_plan`), which ``walker view``, ``walker analyze`` and ``walker render`` read; returns
         a new folder under :attr:`export_root` (``outputs/``), never one holding a previous run."""
         from gait_search.domain import Problem
+        from gait_search.naming import folder_name
         from gait_search.plan import execute
         from gait_search.results import DEFAULT_OUTPUT_ROOT, prepare_out_dir, write_plan
 
@@ -282,7 +282,7 @@ class Session:
             if not self.history:
                 raise WalkerInputError("nothing to export: no step taken yet")
             commands = self.commands
-            name = f"playground_{self.geometry.name}_steps{len(commands)}_seed{self.seed}"
+            name = folder_name("playground", self.geometry, self.rules, f"steps{len(commands)}", f"seed{self.seed}")
             root = Path(self.export_root) if self.export_root else DEFAULT_OUTPUT_ROOT
             folder, k = root / name, 1
             while (folder / "result.json").exists():

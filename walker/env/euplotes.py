@@ -24,9 +24,9 @@ class EuplotesEnv(gym.Env):
     the substrate (mode 0) or free and pushing along the heading (mode 1). Every step the agent
     commands a set of cirri to toggle: one, in the study's problem (``rules.max_legs = 1``, the
     default), or up to ``max_legs`` of them. The cell moves by the forces of the previous step, so
-    a command moves the cell only **two steps later** (``walker.layout.LAG``; the model is in
-    ``SPEC.md``; the physics is :func:`walker.physics.step_command_inplace`, exact to Larson's
-    MATLAB code for one leg).
+    a command moves the cell only **two steps later** (``walker.layout.LAG``; the model, with its
+    equations, is [The model](../model.md); the physics is :func:`walker.physics.step_command_inplace`,
+    exact to Larson's MATLAB code for one leg).
 
     ## Action space
 
@@ -122,8 +122,8 @@ class EuplotesEnv(gym.Env):
 
     ## Starting state
 
-    The standard start (SPEC): all cirri attached and unstretched, heading 0, centre at the
-    layout's centroid. ``reset(options=...)`` can randomise it:
+    The standard start (the initial state of [the model](../model.md#state)): all cirri attached and
+    unstretched, heading 0, centre at the layout's centroid. ``reset(options=...)`` can randomise it:
 
     * ``random_modes=True``: the modes are drawn uniformly among those with at least
       ``min_attached`` cirri attached (the cell at rest: no stretch, no pending force);

@@ -70,7 +70,7 @@ def observe_into(s, n, previous_command, theta0, inv_len, rim, prm, out):
         tau += (s[bx + i] - cx) * fyi - (s[by + i] - cy) * fxi
     out[o_heading] = math.cos(th - theta0)
     out[o_heading + 1] = math.sin(th - theta0)
-    dx = sfx / prm[PRM_ETA]  # the next step's displacement (SPEC step 2), already fixed
+    dx = sfx / prm[PRM_ETA]  # the next step's displacement (the model's step, part 2), already fixed
     dy = sfy / prm[PRM_ETA]
     out[o_pending] = (c * dx + sn * dy) * inv_len
     out[o_pending + 1] = (c * dy - sn * dx) * inv_len

@@ -19,6 +19,7 @@ CENTRE = slice(layout.CX, layout.CY + 1)  # the (x, y) columns of a state vector
 TRAIL_MARGIN = 1.12  # the trail box is this much larger than the trail
 TRAIL_MIN_HALF = 0.02  # a trail box's half-side is at least this fraction of its longer one ...
 TRAIL_MIN_HALF_UNITS = 1e-3  # ... and at least this many units: a still centre still gets a readable box
+LONG_WALK_WINDOW = 200  # steps: a longer walk's pictures show its last this many steps (unless told otherwise)
 
 
 def length_label(what: str) -> str:
@@ -78,6 +79,44 @@ def check_commands(legs, commands, steps: int, n: int) -> list[list[int]] | None
     if any(not 1 <= v <= n for step in out for v in step):
         raise WalkerInputError(f"commanded legs must lie in 1..{n}")
     return out
+
+
+# -- windows of long walks ---------------------------------------------------------------------------
+
+def parse_frames(text: str, option: str = "--frames") -> tuple[int | None, int | None]:
+    """``"A:B"`` as ``(A, B)`` (either may be empty: ``None``), or a plain-words error."""
+    parts = str(text).split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return tuple(int(p) if p.strip() else None for p in parts)  # type: ignore[return-value]
+    except ValueError:
+        raise WalkerInputError(f"{option} must be A:B (frames A to B-1, e.g. 0:200 or -200:), not {text!r}") \
+            from None
+
+
+def frame_window(frames, n_frames: int, option: str = "--frames") -> tuple[int, int]:
+    """The frames ``[start, stop)`` a picture of ``n_frames`` (T+1 states) shows.
+
+    ``frames``: ``"A:B"`` or ``(A, B)``, frames A to B-1 like a Python slice (frame t is the state
+    after step t; negative counts from the end, an empty end is the walk's); ``None``: the whole
+    walk, or its last :data:`LONG_WALK_WINDOW` steps (frames T-200 to T) when it is longer.
+    """
+    if frames is None:
+        return (max(0, n_frames - LONG_WALK_WINDOW - 1), n_frames)
+    a, b = parse_frames(frames, option) if isinstance(frames, str) else frames
+    start, stop, _ = slice(a, b).indices(n_frames)
+    if stop - start < 1:
+        raise WalkerInputError(f"{option} {'' if a is None else a}:{'' if b is None else b} holds no frame of "
+                               f"this walk (frames 0 to {n_frames - 1})")
+    return start, stop
+
+
+def window_phrase(start: int, stop: int, n_frames: int) -> str:
+    """``steps 99800-100000 of 100000`` (empty when the window is the whole walk)."""
+    if (start, stop) == (0, n_frames):
+        return ""
+    return f"steps {start}-{stop - 1} of {n_frames - 1}"
 
 
 def check_positive(value, what: str) -> float:
@@ -180,4 +219,5 @@ def label_collection(names, fontsize: float, dpi: float):
         paths.append(MPath(v, tp.codes))
     coll = PathCollection(paths, offsets=np.zeros((len(paths), 2)), transform=IdentityTransform(),
                           facecolors=LABEL_COLOR, edgecolors="none", zorder=6)
+    coll.set_snap(False)  # snapped to the pixel grid, a glyph under a pixel wide (l, i) can vanish
     return coll

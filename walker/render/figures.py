@@ -15,8 +15,8 @@ import numpy as np
 
 from walker import layout
 from walker.errors import WalkerInputError
-from walker.render.canvas import (CENTRE, check_commands, check_states, length_label, new_figure, save_figure, trail_box,
-                                  trail_corners, unit_note)
+from walker.render.canvas import (CENTRE, check_commands, check_states, frame_window, length_label, new_figure,
+                                  save_figure, trail_box, trail_corners, unit_note, window_phrase)
 from walker.render.style import (ATTACHED_COLOR, BODY_EDGE, BODY_FACE, COMMAND_COLOR, DPI, GRID_COLOR, LABEL_COLOR,
                                  MOVING_COLOR, RULE_COLOR, START_COLOR, SWING_COLOR, TRAIL_COLOR, UNIT)
 
@@ -32,33 +32,40 @@ GAIT_LEFT_POSITIONS = 0.45  # inches more on the left when the row labels carry 
 LAYOUT_SIZE = (900, 520)  # pixels (W, H)
 
 
-def save_trajectory_png(states, geometry, path, *, legs=None, commands=None, title=None) -> Path:
+def save_trajectory_png(states, geometry, path, *, legs=None, commands=None, title=None, frames=None) -> Path:
     """The centre's trail over the gait, at its own zoomed scale, with distance, x and heading vs step.
 
     Top: ``(x - x0, y - y0)`` at equal scale, start and end marked, ``distance_x`` annotated.
     Bottom: ``x - x0`` and ``theta`` against the step. ``legs`` (T,) or ``commands`` (a list of legs
-    per step) are checked and counted only.
+    per step) are checked and counted only. ``frames`` (``"A:B"`` or ``(A, B)``, a Python slice of
+    the T+1 states; default: all, or the last 200 steps of a longer walk): the top panel shows the
+    path of those states, from the first of them, and the bottom panels shade them in the whole walk.
     """
     states = check_states(states, geometry)
     T = states.shape[0] - 1
     given = check_commands(legs, commands, T, geometry.n_cirri)
+    first, stop = frame_window(frames, T + 1)
+    window = window_phrase(first, stop, T + 1)
     fig = new_figure(TRAJECTORY_SIZE)
     gs = fig.add_gridspec(2, 2, height_ratios=(1.25, 1.0), hspace=0.38, wspace=0.28,
                           left=0.09, right=0.97, top=0.86 if title else 0.89, bottom=0.08)
     ax = fig.add_subplot(gs[0, :])
     rel = states[:, CENTRE] - states[0, CENTRE]
     dist = float(rel[-1, 0])
-    ax.plot(rel[:, 0], rel[:, 1], color=TRAIL_COLOR, lw=1.4, label="centre")
-    ax.plot([0], [0], ls="", marker="o", ms=8, color=START_COLOR, label="start (step 0)")
-    ax.plot([rel[-1, 0]], [rel[-1, 1]], ls="", marker="s", ms=8, color=MOVING_COLOR, label=f"end (step {T})")
-    box = trail_box(*trail_corners(rel), ax, TRAJECTORY_SIZE)
+    path_rel = states[first:stop, CENTRE] - states[first, CENTRE]  # the window's path, from its start
+    ax.plot(path_rel[:, 0], path_rel[:, 1], color=TRAIL_COLOR, lw=1.4, label="centre")
+    ax.plot([0], [0], ls="", marker="o", ms=8, color=START_COLOR, label=f"start (step {first})")
+    ax.plot([path_rel[-1, 0]], [path_rel[-1, 1]], ls="", marker="s", ms=8, color=MOVING_COLOR,
+            label=f"end (step {stop - 1})")
+    box = trail_box(*trail_corners(path_rel), ax, TRAJECTORY_SIZE)
     ax.set_xlim(box[0], box[1])  # equal scale in x and y
     ax.set_ylim(box[2], box[3])
     ax.set_xlabel(length_label("x − x0"))
     ax.set_ylabel(length_label("y − y0"))
     ax.grid(True, lw=0.4, color=GRID_COLOR)
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"path of the cell's centre (equal scale; {unit_note(geometry)})", fontsize=10)
+    ax.set_title(f"path of the cell's centre (equal scale; {unit_note(geometry)})" +
+                 (f"\n{window}, x0 and y0 at step {first}" if window else ""), fontsize=10)
     ax.annotate(f"distance x(T) − x(0) = {dist:.6f}\nper step = {dist / max(T, 1):.6f}", xy=(0.02, 0.96),
                 xycoords="axes fraction", va="top", fontsize=9,
                 bbox=dict(boxstyle="round", fc="white", ec=RULE_COLOR))
@@ -76,11 +83,18 @@ def save_trajectory_png(states, geometry, path, *, legs=None, commands=None, tit
     ax3.set_title("heading", fontsize=10)
     ax3.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3), useMathText=True)
     ax3.grid(True, lw=0.4, color=GRID_COLOR)
+    if window:  # where the top panel's path lies in the walk
+        for a in (ax2, ax3):
+            a.axvspan(first, stop - 1, color=RULE_COLOR, alpha=0.5, lw=0, label="path above")
+        ax2.legend(loc="best", fontsize=8)
     commands = ""
     if given is not None:  # joint commands also say how many cirri they moved
         joint = any(len(c) > 1 for c in given)
         commands = f"{sum(1 for c in given if c)} commands" + (f" of {sum(map(len, given))} cirri" if joint else "")
-    sub = f"layout {geometry.name} ({geometry.n_cirri} cirri)" + (f", {commands}" if commands else "")
+    # a result's title already names its layout (and leg cap); the subtitle names it otherwise
+    named = bool(title) and geometry.name in title
+    sub = (f"{geometry.n_cirri} cirri" if named else f"layout {geometry.name} ({geometry.n_cirri} cirri)") + \
+        (f", {commands}" if commands else "")
     # the title (a planner's) already names the steps; without one, the subtitle does
     fig.suptitle(f"{title}\n{sub}" if title else f"{T} steps; {sub}", fontsize=11)
     return save_figure(fig, path)
@@ -113,7 +127,7 @@ def gait_rows(n: int, geometry=None, order: str | None = None) -> np.ndarray:
 
 
 def save_gait_diagram(modes, path, *, legs=None, commands=None, names: Sequence[str] | None = None, title=None, geometry=None,
-                      order: str | None = None) -> Path:
+                      order: str | None = None, frames=None) -> Path:
     """The gait diagram: one row per cirrus, a bar while it is attached (stance).
 
     Args:
@@ -127,10 +141,16 @@ def save_gait_diagram(modes, path, *, legs=None, commands=None, names: Sequence[
         geometry: the layout: rows front to back and their labels name each cirrus's position.
         order: ``"front_to_back"`` (default with a geometry) or ``"leg"`` (leg 1 on top); see
             :func:`gait_rows`.
+        frames: the columns drawn, ``"A:B"`` or ``(A, B)`` (a Python slice of the T+1 states,
+            labelled with their own steps); default: all, or the last 200 steps of a longer walk
+            (:func:`walker.render.canvas.frame_window`: a bar per step stays readable).
     """
     m = _check_modes(modes)
+    commands = check_commands(legs, commands, m.shape[0] - 1, m.shape[1])
+    first, stop = frame_window(frames, m.shape[0])
+    window = window_phrase(first, stop, m.shape[0])
+    m = m[first:stop]
     T1, n = m.shape
-    commands = check_commands(legs, commands, T1 - 1, n)
     if geometry is not None and geometry.n_cirri != n:
         raise WalkerInputError(f"modes hold {n} cirri, the layout {geometry.n_cirri}")
     if names is None and geometry is not None:
@@ -160,13 +180,14 @@ def save_gait_diagram(modes, path, *, legs=None, commands=None, names: Sequence[
         row = row_of[i]
         att = m[:, i] == 0
         edges = np.flatnonzero(np.diff(np.concatenate(([0], att.astype(np.int8), [0]))))
-        runs = [(s - 0.5, e - s) for s, e in zip(edges[::2], edges[1::2])]  # runs of attached states
-        ax.broken_barh([(-0.5, T1)], (row - 0.4, 0.8), facecolors=SWING_COLOR, edgecolor="none", zorder=0)
+        runs = [(first + s - 0.5, e - s) for s, e in zip(edges[::2], edges[1::2])]  # runs of attached states
+        ax.broken_barh([(first - 0.5, T1)], (row - 0.4, 0.8), facecolors=SWING_COLOR, edgecolor="none", zorder=0)
         if runs:
             ax.broken_barh(runs, (row - 0.32, 0.64), facecolors=ATTACHED_COLOR, edgecolor="none", zorder=1)
     if commands is not None:
-        t = np.array([k + 1 for k, c in enumerate(commands) for _ in c], dtype=np.int64)
-        ticked = np.array([leg for c in commands for leg in c], dtype=np.int64)
+        shown = range(max(first, 1) - 1, stop - 1)  # the steps into the drawn columns
+        t = np.array([k + 1 for k in shown for _ in commands[k]], dtype=np.int64)
+        ticked = np.array([leg for k in shown for leg in commands[k]], dtype=np.int64)
         if t.size:
             ax.plot(t - 0.5, row_of[ticked - 1], ls="", marker="|", ms=row_h * 72 * 0.8, mew=2.0,
                     color=COMMAND_COLOR, zorder=3)
@@ -175,9 +196,9 @@ def save_gait_diagram(modes, path, *, legs=None, commands=None, names: Sequence[
     ax.set_ylabel(f"cirri, front (top) to back\nx: position along the cell axis ({UNIT})" if front_to_back else
                   "cirri, leg 1 on top", fontsize=9)
     ax.set_ylim(-0.6, n - 0.4)
-    ax.set_xlim(-0.5, T1 - 0.5)
+    ax.set_xlim(first - 0.5, stop - 0.5)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True, nbins="auto"))
-    ax.set_xlabel("step (column t = state after step t)", fontsize=9)
+    ax.set_xlabel("step (column t = state after step t)" + (f"; {window}" if window else ""), fontsize=9)
     ax.tick_params(axis="x", labelsize=8)
     ax.grid(True, axis="x", lw=0.3, color=RULE_COLOR)
     ax.set_axisbelow(True)

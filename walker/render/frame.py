@@ -4,9 +4,9 @@ The cell moves ~0.1 layout units per step against a ~390-unit body, so its motio
 large panel, left: the centre's trail at its own zoomed scale, in layout units. Right, a small
 overview of the cell in its real layout, the view centred on the cell: the body outline, every
 cirrus coloured by mode and named, the magnified tethers of the attached ones (the view holds their
-tips), the commanded cirrus ringed, the centre marked on the outline (a marker at the centre itself
-would sit on cirrus h), a heading arrow in the corner and a scale bar; below it the read-outs and
-the legend.
+tips), the commanded cirrus ringed (its name beside the ring, never under it), the centre marked on
+the outline (a marker at the centre itself would sit on cirrus h), a heading arrow in the corner and
+a scale bar; below it the read-outs and the legend.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from walker import layout
 from walker.errors import WalkerInputError
 from walker.render.canvas import (CENTRE, buffer_rgb, canvas_rgb, check_states, label_collection, length_label,
                                   new_figure, trail_box, trail_corners)
-from walker.render.outline import (body_outline, nice_number, outline_crossings, rotation, tether_magnification,
-                                   tether_tips)
+from walker.render.outline import (body_outline, label_shift, nice_number, outline_crossings, rotation,
+                                   tether_magnification, tether_segments, tether_tips)
 from walker.render.style import (ANIMATION_SIZE, ATTACHED_COLOR, BODY_EDGE, BODY_FACE, COMMAND_COLOR, DPI,
                                  FULL_TRAIL_COLOR, GRID_COLOR, MOVING_COLOR, RGB_FRAME_SIZE,
                                  SCALE_COLOR, START_COLOR, TETHER_COLOR, TRAIL_COLOR, UNIT)
@@ -36,7 +36,8 @@ VIEW_MARGIN = 1.06  # the cell window is this much larger than the outline (or t
 MAX_VIEW_HEADINGS = 720  # headings sampled to size a window (finer spacing changes nothing visible)
 COMPASS_AT, COMPASS_LENGTH = (0.82, 0.06), 0.13  # axes fraction: the heading arrow's tail, its length
 SCALE_BAR_X, SCALE_BAR_Y, SCALE_TEXT_Y = 0.04, 0.035, 0.045  # axes fraction: the scale bar, its text
-LABEL_LIFT = 0.05  # a cirrus name stands this fraction of the window's height above its base
+RING_SIZE = 1.75  # the commanded ring's diameter, in base-marker sizes
+LABEL_GAP = 1.0  # points between the commanded ring and a cirrus name
 RENDERER_CACHE_SIZE = 4  # figures kept by render_rgb, one per (geometry, size)
 
 
@@ -132,12 +133,15 @@ class FrameRenderer:
                               zorder=4)
         (self.mov,) = ax.plot([], [], ls="", marker="D", ms=ms * 0.9, mfc=MOVING_COLOR, mec="white", mew=0.5,
                               zorder=4)
-        (self.cmd,) = ax.plot([], [], ls="", marker="o", ms=ms * 2.0, mfc="none", mec=COMMAND_COLOR,
+        (self.cmd,) = ax.plot([], [], ls="", marker="o", ms=ms * RING_SIZE, mfc="none", mec=COMMAND_COLOR,
                               mew=1.4 * scale, zorder=5)
         # cirrus names: one collection of glyph outlines (pixel units) placed at the bases; much
-        # cheaper to redraw than N text artists
+        # cheaper to redraw than N text artists. Each stands clear of the ring its base may get.
         self.labels = label_collection(geometry.names, fs * 0.75, DPI)
         self.labels.set_offset_transform(ax.transData)
+        clearance = (self.ring_radius_points() + LABEL_GAP * scale) * DPI / 72.0
+        for path in self.labels.get_paths():
+            path.vertices = path.vertices + label_shift(np.ptp(path.vertices, axis=0) / 2, clearance)
         ax.add_collection(self.labels, autolim=False)
         (self.scalebar,) = ax.plot([], [], color=SCALE_COLOR, lw=2 * scale, transform=ax.transAxes, zorder=6,
                                    solid_capstyle="butt")
@@ -254,11 +258,11 @@ class FrameRenderer:
 
         self.att.set_data(bx[attached], by[attached])
         self.mov.set_data(bx[moving], by[moving])
-        self.tethers.set_segments(self._tether_segments(bx, by, px, py, attached))
+        self.tethers.set_segments(tether_segments(bx, by, px, py, attached, self.magnify))
         ringed = step_legs(leg)
         idx = [k - 1 for k in ringed]
         self.cmd.set_data(bx[idx], by[idx])
-        self.labels.set_offsets(np.column_stack([bx, by + LABEL_LIFT * 2 * hy]))
+        self.labels.set_offsets(np.column_stack([bx, by]))
 
         # trail panel
         x0, y0 = self.geometry.centroid if origin is None else origin
@@ -284,16 +288,9 @@ class FrameRenderer:
                       f"; commanded {len(ringed)}: {'+'.join(names[k - 1] for k in ringed)}" if ringed else ""))
         self.info.set_text("\n".join(lines))
 
-    def _tether_segments(self, bx, by, px, py, attached) -> np.ndarray:
-        """(K, 2, 2) segments from the base of each attached cirrus along its magnified tether."""
-        m = self.magnify
-        ia = np.flatnonzero(attached)
-        segs = np.empty((ia.size, 2, 2))
-        segs[:, 0, 0] = bx[ia]
-        segs[:, 0, 1] = by[ia]
-        segs[:, 1, 0] = bx[ia] + m * (px[ia] - bx[ia])
-        segs[:, 1, 1] = by[ia] + m * (py[ia] - by[ia])
-        return segs
+    def ring_radius_points(self) -> float:
+        """The outer radius of the commanded ring, in points (half its size and half its edge)."""
+        return 0.5 * (self.cmd.get_markersize() + self.cmd.get_markeredgewidth())
 
     def freeze(self) -> None:
         """Render everything that does not change once, and from now on only redraw the animated

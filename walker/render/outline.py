@@ -1,5 +1,5 @@
-"""The drawn shape of the cell: its body outline, where its centre is marked, and its tethers (the
-factor they are magnified by, their drawn ends).
+"""The drawn shape of the cell: its body outline, where its centre is marked, its tethers (the
+factor they are magnified by, their drawn ends) and where a cirrus's name stands beside its base.
 
 Pure numpy (no matplotlib).
 """
@@ -111,3 +111,25 @@ def max_stretch(states: np.ndarray, n: int) -> float:
     tips = tether_tips(states, n, 1.0)
     bases = tether_tips(states, n, 0.0)
     return float(np.hypot(*(tips - bases).T).max()) if len(tips) else 0.0
+
+
+def tether_segments(bx, by, px, py, attached, magnify: float) -> np.ndarray:
+    """(K, 2, 2) segments from the base of each attached cirrus along its tether, magnified."""
+    ia = np.flatnonzero(attached)
+    segs = np.empty((ia.size, 2, 2))
+    segs[:, 0, 0] = bx[ia]
+    segs[:, 0, 1] = by[ia]
+    segs[:, 1, 0] = bx[ia] + magnify * (px[ia] - bx[ia])
+    segs[:, 1, 1] = by[ia] + magnify * (py[ia] - by[ia])
+    return segs
+
+
+def label_shift(half_size, clearance: float) -> np.ndarray:
+    """Where the centre of a name of ``half_size`` (half width, half height) stands from its base:
+    above and to the right, with the box's nearest corner ``clearance / sqrt 2`` from the base on
+    both axes, so no part of the name lies within ``clearance`` of the base (any length unit).
+
+    The commanded ring around a base has a radius below ``clearance``, so it never covers the name;
+    diagonal, because cirri of a layout often stand in rows and columns (larson14's d above g).
+    """
+    return np.asarray(half_size, dtype=np.float64) + clearance / math.sqrt(2.0)

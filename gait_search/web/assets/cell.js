@@ -175,7 +175,7 @@
                                       "vector-effect": "non-scaling-stroke"}, gm));
         this.fails.push(el("path", {fill: "none", stroke: c.command_color, "stroke-width": 2.2,
                                     "vector-effect": "non-scaling-stroke"}, gm));
-        const label = el("text", {fill: c.label_color, "text-anchor": "middle", class: "label"}, gl);
+        const label = el("text", {fill: c.label_color, "text-anchor": "start", class: "label"}, gl);
         label.textContent = this.lay.names[i];
         this.labels.push(label);
         const hit = el("circle", {fill: "transparent", class: "cirrus", "data-leg": String(i + 1),
@@ -277,7 +277,8 @@
         this.fails[i].setAttribute("d", `M${bx - x},${by - x}L${bx + x},${by + x}M${bx - x},${by + x}L${bx + x},${by - x}`);
         this.fails[i].setAttribute("visibility", failed.has(i + 1) ? "visible" : "hidden");
         const lab = this.labels[i];
-        lab.setAttribute("x", bx); lab.setAttribute("y", by - r * 2.4);
+        // up and to the right of the base, wholly outside the command ring (radius 2.1 r), so a ring never covers it
+        lab.setAttribute("x", bx + r * 1.9); lab.setAttribute("y", by - r * 1.9);
         lab.setAttribute("font-size", r * 2.2);
         const h = this.hits[i];
         h.setAttribute("cx", bx); h.setAttribute("cy", by); h.setAttribute("r", r * 2.4);

@@ -1,0 +1,164 @@
+"""Long walks: search per step against the horizon, time budgets, whole-command time and peak memory.
+
+    python benchmarks/bench_horizon.py [--sizes 200,1000,10000,100000] [--only mcts,budget,greedy,beam]
+                                       [--budget 0.001] [--beam-width 100] [--keep DIR]
+
+Every figure comes from a real ``walker`` command run as a child process (``python -c "from
+gait_search.cli import main ..."``, this checkout's code), kernels already in the cache (one warm-up
+run first, not counted): its ``search_seconds`` from ``result.json``, the whole command's wall time
+and its peak resident memory (the child's ``ru_maxrss``, from ``os.wait4``).
+
+* ``mcts``: ``walker mcts --steps T --no-animation`` at each size: search per step and its ratio to
+  the smallest size's (the goal: within 1.5x at every size), the distance per step (the best
+  one-leg cycle's steady speed is 0.2183; it turns the cell, see docs/pages/results.md).
+* ``budget``: ``walker mcts --steps T --time-budget S --no-animation`` at the largest size: total
+  search against ``1.1 x T x S`` (the bound the driver keeps, plus the first plan).
+* ``greedy``: ``walker greedy --steps T`` with its default pictures (the animation of the last 200
+  steps) at the largest size: whole command (goal <= 60 s) and peak memory (goal <= 1 GB).
+* ``beam``: ``walker beam --steps T --width W --no-animation`` at each size from 1,000: search per
+  step (linear when it stays flat).
+* ``heading``: why greedy walks less far on long walks: the best 100-step gait's cycle repeated for
+  10,000 steps (``walker simulate``'s kernel) turns the cell; greedy's distance per step and final
+  heading at 2,000 and 10,000 steps (``walker greedy --no-animation``).
+
+The full run (100,000 steps) takes about half an hour on a 2-core machine; ``--sizes 200,1000,2000``
+is a quick look.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BEST_CYCLE_SPEED = 0.2183  # the best one-leg cycle's steady speed (docs/pages/results.md, gait analysis)
+
+
+def walker(args: list[str], out: Path) -> dict:
+    """Run ``walker ARGS --out OUT`` as a child; its result.json, wall time and peak memory."""
+    code = "import sys; from gait_search.cli import main; sys.exit(main(sys.argv[1:]))"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    started = time.perf_counter()
+    child = subprocess.Popen([sys.executable, "-c", code, *args, "--out", str(out), "--overwrite"], env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _, status, usage = os.wait4(child.pid, 0)
+    wall = time.perf_counter() - started
+    stdout, stderr = child.stdout.read(), child.stderr.read()
+    child.returncode = os.waitstatus_to_exitcode(status)
+    if child.returncode != 0:
+        raise SystemExit(f"walker {' '.join(args)} failed ({child.returncode}): {stderr.strip()[-500:]}")
+    result = json.loads((out / "result.json").read_text())
+    peak = usage.ru_maxrss * (1 if sys.platform == "darwin" else 1024)  # bytes
+    return {"result": result, "wall": wall, "peak": peak, "stdout": stdout.strip(), "stderr": stderr.strip()}
+
+
+def line(cells, widths) -> str:
+    return "| " + " | ".join(str(c).rjust(w) if i else str(c).ljust(w) for i, (c, w) in enumerate(zip(cells, widths))) + " |"
+
+
+def table(header, rows) -> str:
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+    sep = "|" + "|".join(("-" * (w + 1) + ":") if i else ("-" * (w + 2)) for i, w in enumerate(widths)) + "|"
+    return "\n".join([line(header, widths), sep, *(line(r, widths) for r in rows)])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", default="200,1000,10000,100000", help="horizons (steps), comma-separated")
+    ap.add_argument("--only", default="mcts,budget,greedy,beam,heading", help="which tables")
+    ap.add_argument("--budget", type=float, default=0.001, help="--time-budget seconds per step")
+    ap.add_argument("--beam-width", type=int, default=100)
+    ap.add_argument("--keep", help="keep the result folders here (default: a temporary folder)")
+    args = ap.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    only = set(args.only.split(","))
+    base = Path(args.keep or tempfile.mkdtemp(prefix="bench_horizon_"))
+    base.mkdir(parents=True, exist_ok=True)
+    walker(["mcts", "--steps", "5", "--no-animation"], base / "warm")  # kernels into the cache, not counted
+    walker(["beam", "--steps", "5", "--no-animation"], base / "warm")
+    largest = max(sizes)
+    if "mcts" in only:
+        rows, first = [], None
+        for steps in sizes:
+            run = walker(["mcts", "--steps", str(steps), "--no-animation"], base / f"mcts{steps}")
+            per_step = run["result"]["search_seconds"] / steps
+            first = first or per_step
+            speed = run["result"]["distance_x"] / steps
+            rows.append([f"{steps:,}", f"{run['result']['search_seconds']:.1f} s", f"{per_step * 1e3:.2f} ms",
+                         f"{per_step / first:.2f}x", f"{speed:.4f} ({speed / BEST_CYCLE_SPEED:.1%})",
+                         f"{run['wall']:.1f} s", f"{run['peak'] / 2**30:.2f} GB"])
+            print(f"mcts {steps}: {rows[-1]}", file=sys.stderr, flush=True)
+        print("walker mcts --no-animation (default: 100 simulations per step)\n")
+        print(table(["steps", "search", "per step", "vs first", "distance per step (of 0.2183)", "whole command",
+                     "peak memory"], rows) + "\n")
+    if "budget" in only:
+        run = walker(["mcts", "--steps", str(largest), "--time-budget", str(args.budget), "--no-animation"],
+                     base / "budget")
+        bound = 1.1 * largest * args.budget
+        search = run["result"]["search_seconds"]
+        print(f"walker mcts --steps {largest} --time-budget {args.budget} --no-animation\n")
+        print(table(["steps", "budget per step", "search", "bound 1.1 x T x S", "search / (T x S)", "whole command"],
+                    [[f"{largest:,}", f"{args.budget * 1e3:g} ms", f"{search:.1f} s", f"{bound:.1f} s",
+                      f"{search / (largest * args.budget):.3f}", f"{run['wall']:.1f} s"]]) + "\n")
+    if "greedy" in only:
+        run = walker(["greedy", "--steps", str(largest)], base / "greedy")
+        speed = run["result"]["distance_x"] / largest
+        print(f"walker greedy --steps {largest} (default pictures: the animation shows the last 200 steps)\n")
+        print(table(["steps", "search", "whole command", "peak memory", "distance per step"],
+                    [[f"{largest:,}", f"{run['result']['search_seconds']:.2f} s", f"{run['wall']:.1f} s",
+                      f"{run['peak'] / 2**30:.2f} GB", f"{speed:.4f}"]]) + "\n")
+    if "beam" in only:
+        rows, first = [], None
+        for steps in [s for s in sizes if s >= 1000] or sizes:
+            run = walker(["beam", "--steps", str(steps), "--width", str(args.beam_width), "--no-animation"],
+                         base / f"beam{steps}")
+            per_step = run["result"]["search_seconds"] / steps
+            first = first or per_step
+            speed = run["result"]["distance_x"] / steps
+            rows.append([f"{steps:,}", f"{run['result']['search_seconds']:.1f} s", f"{per_step * 1e3:.3f} ms",
+                         f"{per_step / first:.2f}x", f"{speed:.4f} ({speed / BEST_CYCLE_SPEED:.1%})",
+                         f"{run['peak'] / 2**30:.2f} GB"])
+            print(f"beam {steps}: {rows[-1]}", file=sys.stderr, flush=True)
+        print(f"walker beam --width {args.beam_width} --no-animation\n")
+        print(table(["steps", "search", "per step", "vs first", "distance per step (of 0.2183)", "peak memory"], rows)
+              + "\n")
+    if "heading" in only:
+        heading(base)
+
+
+def heading(base: Path) -> None:
+    """The turning of the best cycle, and greedy's drift (see the module docstring)."""
+    import numpy as np
+
+    from gait_search.reference import BEST_GAITS
+    from walker.commands import commands_from_legs, simulate_commands
+    from walker.geometry import default_geometry
+    from walker.layout import CX, THETA
+    from walker.params import WalkerParams
+
+    gait = BEST_GAITS[100]
+    prefix, cycle = list(gait[:10]), list(gait[10:20])  # its 10-command transient, then its period
+    steps = 10_000
+    legs = prefix + cycle * ((steps - len(prefix)) // len(cycle))
+    states = simulate_commands(np.array(commands_from_legs(legs, 14)), default_geometry(), WalkerParams())
+    x, theta = states[:, CX], states[:, THETA]
+    rows = [["best 100-step gait's cycle, repeated", f"{len(legs):,}", f"{(x[1000] - x[0]) / 1000:.4f}",
+             f"{(x[-1] - x[0]) / len(legs):.4f}", f"{theta[1000]:.3f} rad", f"{theta[-1]:.3f} rad"]]
+    for steps in (2000, 10_000):
+        run = walker(["greedy", "--steps", str(steps), "--no-animation"], base / f"greedy{steps}")
+        r = run["result"]
+        rows.append(["walker greedy", f"{steps:,}", f"{(r['x'][1000] - r['x'][0]) / 1000:.4f}",
+                     f"{r['distance_x'] / steps:.4f}", f"{r['theta'][1000]:.3f} rad", f"{r['theta'][-1]:.3f} rad"])
+    print("the heading on long walks\n")
+    print(table(["walk", "steps", "x per step, first 1,000", "x per step, all", "heading at 1,000", "heading at the end"],
+                rows))
+
+
+if __name__ == "__main__":
+    main()
