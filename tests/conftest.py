@@ -31,6 +31,17 @@ def geometry_text(names, bases) -> str:
     return "".join(f"{{ {n} [{float(x)!r}, {float(y)!r}] }}\n" for n, (x, y) in zip(names, np.asarray(bases).tolist()))
 
 
+@pytest.fixture(scope="module")
+def browser():
+    """A headless chromium per test module (:func:`webtools.make_browser`: skipped, with the install line, where
+    no chromium is found)."""
+    from webtools import make_browser
+
+    driver = make_browser()
+    yield driver
+    driver.quit()
+
+
 @pytest.fixture
 def cli(capsys):
     """``cli(*argv)`` runs ``gait_search.cli.main(argv)`` and returns ``(rc, stdout, stderr)``."""

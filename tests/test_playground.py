@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from webtools import Served, console_errors, grid_geometry, make_browser, ring_geometry, save_screenshot
+from webtools import Served, console_errors, grid_geometry, ring_geometry, save_screenshot
 
 import gait_search.cli.web  # noqa: F401  (registers `walker view` and `walker playground`)
 
@@ -212,13 +212,6 @@ def test_cli_playground_refuses_bad_options(cli):
 
 
 # -- the page in a browser ------------------------------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def browser():
-    driver = make_browser()
-    yield driver
-    driver.quit()
-
 
 def _open(browser, srv):
     browser.get_log("browser")

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from conftest import assert_one_line_error
-from webtools import (grid_geometry, legal_commands, make_browser, read_coordinates, ring_geometry, save_screenshot,
+from webtools import (grid_geometry, legal_commands, read_coordinates, ring_geometry, save_screenshot,
                       write_result, console_errors)
 
 import gait_search.cli.web  # noqa: F401  (registers `walker view` and `walker playground`)
@@ -110,13 +110,6 @@ def test_view_refuses_bad_input_with_one_line(cli, results, tmp_path):
 
 
 # -- the page in a browser ------------------------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def browser():
-    driver = make_browser()
-    yield driver
-    driver.quit()
-
 
 def _open(browser, page):
     browser.get_log("browser")

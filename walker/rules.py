@@ -118,10 +118,8 @@ def legal_commands_into(gait_state, n, previous_command, min_attached, no_repeat
         if allowed & b and (attach_ok if gait_state & b else release_ok):
             out[count] = b
             count += 1
-    if max_legs >= 2:
-        count = _combinations_into(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty,
-                                   allowed, out, count)
-    return count
+    return _combinations_into(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, allowed,
+                              out, count)
 
 
 @njit(cache=True)
