@@ -38,11 +38,8 @@ from gait_search.children import RANDOM_CHILDREN, children_into, max_children, s
 from gait_search.closed_loop import closed_loop, executors, replan_problem
 from gait_search.configs import BeamConfig, GreedyConfig
 from gait_search.domain import LAG, Problem, domain_execute, domain_n_legs
-from gait_search.plan import Plan, execute, warm_up
+from gait_search.plan import CHUNK_SECONDS, Plan, execute, warm_up
 from gait_search.rng import make_rng, randint
-
-CHUNK_SECONDS = 0.05  # a kernel call that took less runs twice the steps next time
-
 
 @njit(cache=True)
 def _grown(a, need):

@@ -16,6 +16,10 @@ from walker.errors import WalkerInputError
 from walker.model import Trajectory
 from gait_search.domain import Problem
 
+# a planner that runs many steps per kernel call (beam, MCTS) doubles the steps of the next call while a
+# call took less than this: progress stays fresh and Ctrl-C prompt, and Python's per-call cost is paid rarely
+CHUNK_SECONDS = 0.05
+
 
 @dataclass
 class Plan:

@@ -22,6 +22,7 @@ from gait_search.mcts import MCTSConfig, mcts_plan
 from gait_search.mcts.driver import INCUMBENT_STREAM, SearchTree, scratch_for, settings_for, value_args
 from gait_search.mcts.incumbent import COMPLETION_WINDOW, UNPLANNED, complete_plan
 from gait_search.mcts.search import simulate as run_simulations
+from gait_search.mcts.tree import child_of
 from gait_search.plan import execute
 from gait_search.reference import BEST_KNOWN
 from gait_search.rng import make_rng
@@ -272,7 +273,7 @@ def test_chance_node_values_are_exact_expectations_over_the_toggle_outcome():
         values = _outcome_values(problem, state, command, reliable, horizon)
         expected[command] = _expectation(values, command, problem.n_cirri, p)
         luckier[command] = max(values.values())
-        assert tree.next_outcome[search.child(command)] >= 0  # both outcomes were expanded
+        assert tree.next_outcome[child_of(search.tree, 0, command)] >= 0  # both outcomes were expanded
     assert tree.best_return[0] == pytest.approx(max(expected.values()), abs=1e-12)
     assert choose(tree, 0, 0, cfg, make_rng(0)) == max(expected, key=expected.get)
     # a max backup over sampled outcomes would value a command by its luckier outcome: not the same here

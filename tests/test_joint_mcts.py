@@ -24,7 +24,8 @@ from gait_search.mcts import mcts_plan
 from gait_search.mcts.driver import SearchTree, scratch_for, settings_for, value_args
 from gait_search.mcts.proposal import P_FLOOR, PW_ALPHA, PW_K, TEMPERATURE, Z_MAX, marginals_into, sample_command
 from gait_search.mcts.search import simulate
-from gait_search.mcts.tree import ENUMERATE_MAX_CHILDREN, UNEXPANDED
+from gait_search.mcts.tree import ENUMERATE_MAX_CHILDREN, NOT_OPENED, UNEXPANDED, child_of, reroot
+from gait_search.mcts.walk import finish_step
 from gait_search.rng import make_rng
 from walker.rules import best_subset
 
@@ -186,7 +187,8 @@ def test_reroot_keeps_the_subtree_statistics(max_legs):
     child = max(children_of(t, 0), key=lambda c: t.visits[c])
     visits, best, state = int(t.visits[child]), float(t.best_return[child]), t.states[child].copy()
     size = len(list(iter_subtree(t, child)))
-    search.reroot(child)
+    search.n_nodes = int(reroot(search.tree, child, search.spare, search.queue))
+    search.swap()
     t = search.tree
     assert t.visits[0] == visits and t.best_return[0] == best and np.array_equal(t.states[0], state)
     assert search.n_nodes == size == len(list(iter_subtree(t, 0)))
@@ -206,7 +208,16 @@ def test_the_real_command_is_rerooted_only_when_the_search_expanded_it():
     search, _ = _searched(problem, MCTSConfig(depth=1, simulations=3), 3)
     untried = [int(search.tree.commands[0, j]) for j in range(int(search.tree.n_children[0]))
                if search.tree.children[0, j] == UNEXPANDED]
-    assert untried and all(search.child(c) == UNEXPANDED for c in untried)
+    assert untried and all(child_of(search.tree, 0, c) == UNEXPANDED for c in untried)
+    # the real step with an untried command restarts the tree at the real state, in place
+    state, cfg, steps = problem.initial_state(), settings_for(problem, MCTSConfig()), problem.steps
+    commands, visits = np.zeros(steps, np.int64), np.zeros(steps, np.int64)
+    command, n_nodes, swapped, used = finish_step(search.tree, search.spare, search.queue, search.n_nodes, untried[0],
+                                                  state, 0, np.zeros(14), 0, problem.kernel_params(), 0, True, cfg,
+                                                  make_rng(0), commands, visits)
+    assert (command, n_nodes, swapped, used) == (untried[0], 1, False, 1) and commands[0] == untried[0]
+    assert np.array_equal(search.tree.states[0], state) and search.tree.step[0] == 1
+    assert search.tree.action[0] == untried[0] and search.tree.n_legal[0] == NOT_OPENED
     plan = mcts_plan(problem, MCTSConfig(simulations=3, depth=1), seed=0)  # most commands come from the incumbent
     assert_legal(plan)
 

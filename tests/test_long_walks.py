@@ -26,56 +26,59 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # -- the incumbent: work per step bounded by the window, shifting equal to replaying ------------------------
 
-def _recording_incumbent(monkeypatch):
-    """Make the MCTS driver use an Incumbent that records, per real step, the commands it completed,
-    and checks every shifted value against a replay of the same plan from the same state."""
-    from gait_search.mcts import driver, incumbent as inc
+def _recorded_walk(monkeypatch, problem, config, seed):
+    """Walk ``problem`` step by step (:meth:`Walk.run_stepwise`, the kernels of a real step called one
+    by one) with an Incumbent that records, per real step, the commands it completed, and checks
+    every shifted value against a replay of the same plan from the same state. The walk must be
+    the one ``mcts_plan`` takes (one kernel call per chunk of steps), or the record says nothing."""
+    from gait_search.mcts import driver, incumbent as inc, mcts_plan
 
     runs = []
 
     class Recording(inc.Incumbent):
         def __init__(self, *args, **kwargs):
             super().__init__(*args, **kwargs)
-            self.per_step, self.mismatches, self.shifts = [], 0, 0
+            self.per_step, self.mismatches = [], 0
             runs.append(self)
 
         def reevaluate(self, state, t, previous_command):
-            before = int(self.played[0])
-            shifting = self._as_planned(state, t, previous_command) and t > self.start
+            before = int(self.arrays.played[0])
+            shifting = bool(inc.as_planned(self.arrays, state, t, previous_command)) and t > self.arrays.meta[inc.START]
             super().reevaluate(state, t, previous_command)
             self.step_start = before
             if shifting:
-                self.shifts += 1
-                replay = self.plan.copy()
-                rows = self.gains.shape[0]
+                replay, a = self.arrays.plan.copy(), self.arrays
+                end = int(a.meta[inc.END])
                 value = inc.complete_plan(state, t, previous_command, replay, len(replay) - t, self.model, self.cfg,
-                                          self.rng.copy(), self.scratch, np.empty_like(self.states),
-                                          np.empty(rows), np.zeros(1, np.int64))
-                self.mismatches += value != self.value or not np.array_equal(replay[t:self.end], self.plan[t:self.end])
+                                          self.rng.copy(), self.scratch, np.empty_like(a.states),
+                                          np.empty(a.gains.shape[0]), np.zeros(1, np.int64))
+                self.mismatches += value != self.value or not np.array_equal(replay[t:end], a.plan[t:end])
 
         def offer(self, tree, deadline=None):
             command = super().offer(tree, deadline)
-            self.per_step.append(int(self.played[0]) - self.step_start)
+            self.per_step.append(int(self.arrays.played[0]) - self.step_start)
             return command
 
     monkeypatch.setattr(driver, "Incumbent", Recording)
-    return runs
+    walk = driver.Walk(problem, config, seed)
+    walk.start_incumbent()
+    walk.run_stepwise()
+    monkeypatch.undo()
+    assert walk.commands[:walk.steps_done].tolist() == mcts_plan(problem, config, seed).commands.tolist()
+    return runs[-1], walk
 
 
 @pytest.mark.slow
 def test_mcts_work_per_step_is_bounded_by_the_window_whatever_the_horizon(monkeypatch):
     from gait_search.configs import MCTSConfig
     from gait_search.domain import Problem
-    from gait_search.mcts import mcts_plan
     from gait_search.mcts.incumbent import COMPLETION_WINDOW
 
-    runs = _recording_incumbent(monkeypatch)
     config = MCTSConfig(simulations=20)
     mean = {}
     for steps in (150, 450):
-        plan = mcts_plan(Problem.make(steps), config, seed=0)
-        run = runs[-1]
-        assert len(run.per_step) == steps and len(plan.commands) == steps
+        run, walk = _recorded_walk(monkeypatch, Problem.make(steps), config, 0)
+        assert len(run.per_step) == steps == walk.steps_done
         # a step completes its shift (one command) and at most candidates x depth windows
         assert max(run.per_step) <= 1 + config.candidates * config.depth * COMPLETION_WINDOW
         assert run.replays == 0 and run.shifts == steps - 1  # reliable commands: always shifted, never replayed
@@ -88,15 +91,12 @@ def test_mcts_work_per_step_is_bounded_by_the_window_whatever_the_horizon(monkey
 def test_an_unreliable_walk_replays_only_where_a_toggle_failed(monkeypatch):
     from gait_search.configs import MCTSConfig
     from gait_search.domain import Problem
-    from gait_search.mcts import mcts_plan
     from walker.params import WalkerParams
 
-    runs = _recording_incumbent(monkeypatch)
     problem = Problem.make(40, params=dataclasses.replace(WalkerParams(), p_switch=0.7))
-    plan = mcts_plan(problem, MCTSConfig(simulations=10), seed=3)
-    run = runs[-1]
+    run, walk = _recorded_walk(monkeypatch, problem, MCTSConfig(simulations=10), 3)
     assert 0 < run.replays < 40 and run.shifts + run.replays == 39 and run.mismatches == 0
-    assert len(plan.commands) == 40
+    assert walk.steps_done == 40
 
 
 def test_a_spent_budget_offers_no_candidate_yet_still_walks_the_incumbent(monkeypatch):
@@ -118,11 +118,11 @@ def test_a_spent_budget_offers_no_candidate_yet_still_walks_the_incumbent(monkey
     search.n_nodes = int(simulate(search.tree, 1, 0, 20, problem.reliable_kernel_params(), cfg, driver.make_rng(0),
                                   scratch, *values))
     inc.reevaluate(state, 0, problem.previous_command)
-    before, planned = int(inc.played[0]), int(inc.plan[0])
+    before, planned = int(inc.arrays.played[0]), int(inc.arrays.plan[0])
     assert inc.offer(search.tree, deadline=time.perf_counter() - 1.0) == planned
-    assert int(inc.played[0]) == before
+    assert int(inc.arrays.played[0]) == before
     inc.offer(search.tree, deadline=time.perf_counter() + 60.0)  # in time: the candidates are completed
-    assert int(inc.played[0]) > before
+    assert int(inc.arrays.played[0]) > before
 
 
 def test_windowed_closed_loop_replans_cost_the_window_not_the_horizon():

@@ -19,6 +19,7 @@ from gait_search.configs import GreedyConfig
 from gait_search.domain import Problem, domain_execute
 from gait_search.mcts import MCTSConfig, mcts_plan
 from gait_search.mcts.driver import scratch_for, settings_for, value_args
+from gait_search.mcts.tree import child_of, reroot
 from gait_search.reference import BEST_KNOWN
 from gait_search.rng import make_rng
 
@@ -157,13 +158,17 @@ def test_time_budget_mode_searches_for_its_budget():
 
 
 def test_ctrl_c_keeps_the_steps_taken():
-    def stop_after_5(done, total):
-        if done == 5:
+    reported = []
+
+    def stop_at_the_second_report(done, total):  # (progress comes once per kernel call: after step 1, then chunks)
+        reported.append(done)
+        if len(reported) == 2:
             raise KeyboardInterrupt
 
-    plan = mcts_plan(Problem.make(20), None, 0, progress=stop_after_5)
-    assert len(plan.legs) == 5 and plan.extras["interrupted"]
-    assert plan.problem.steps == 5
+    plan = mcts_plan(Problem.make(2000), MCTSConfig(simulations=20), 0, progress=stop_at_the_second_report)
+    assert reported[0] == 1 and 1 < reported[1] < 2000
+    assert len(plan.legs) == reported[1] and plan.extras["interrupted"]
+    assert plan.problem.steps == reported[1] and len(plan.extras["root_visits"]) == reported[1]
 
 
 # -- tie-breaking ----------------------------------------------------------------------------------
@@ -250,9 +255,10 @@ def _subtree(tree: M.Tree, root):
 def test_reusing_the_subtree_keeps_exactly_the_statistics_of_a_search_from_that_snapshot():
     problem, search = _searched_tree()
     command = int(M.choose(search.tree, 0, M.FINAL_BEST, settings_for(problem, MCTSConfig()), make_rng(0)))
-    child = search.child(command)
+    child = int(child_of(search.tree, 0, command))
     before = _subtree(search.tree, child)
-    search.reroot(child)
+    search.n_nodes = int(reroot(search.tree, child, search.spare, search.queue))
+    search.swap()
     after = _subtree(search.tree, 0)
     assert search.n_nodes == len(before) > 10
     assert before.keys() == after.keys()

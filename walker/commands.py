@@ -182,17 +182,23 @@ class ToggleStream:
         from walker.rules import toggle_draw_count  # numba: loaded with the first planner, not at import
 
         self.p_switch, self.rng, self._count, self._uniforms = p_switch, rng, toggle_draw_count, toggle_uniforms
-        self._buffer, self._used = np.zeros(0), 0
+        self.buffer, self.used = np.zeros(0), 0  # the uniforms drawn so far, and how many of them were taken
+
+    def reserve(self, count: int) -> None:
+        """Make sure ``count`` more uniforms are drawn (``buffer[used:]``), for a kernel that takes
+        them itself and moves ``used`` on."""
+        if self.used + count > self.buffer.shape[0]:
+            fresh = np.asarray(self._uniforms(self.rng, self.p_switch, max(self.CHUNK, count)), np.float64)
+            self.buffer, self.used = np.concatenate([self.buffer[self.used:], fresh]), 0
 
     def take(self, command: int) -> np.ndarray:
         """The uniforms of one step with ``command`` (:func:`walker.rules.toggle_draw_count` of them)."""
         k = self._count(command)
-        used = self._used
-        if used + k > self._buffer.shape[0]:
-            fresh = np.asarray(self._uniforms(self.rng, self.p_switch, max(self.CHUNK, k)), np.float64)
-            self._buffer, used = np.concatenate([self._buffer[used:], fresh]), 0
-        self._used = used + k
-        return self._buffer[used:used + k]
+        if self.used + k > self.buffer.shape[0]:
+            self.reserve(k)
+        used = self.used
+        self.used = used + k
+        return self.buffer[used:used + k]
 
 
 def simulate_commands(commands, geometry=None, params=None, seed=None):

@@ -14,18 +14,18 @@ from dataclasses import asdict, replace
 
 import numpy as np
 
-from walker.commands import ToggleStream, toggle_draws
+from walker.commands import ToggleStream
 from walker.errors import WalkerInputError
 from walker.layout import observation_size
 from walker.rules import binomial_table
 from gait_search.configs import MCTSConfig
 from gait_search.domain import NO_COMMAND, NO_LEGAL_COMMAND, Problem, domain_execute
-from gait_search.mcts.incumbent import COMPLETION_WINDOW, UNPLANNED, Incumbent, complete_plan, fortify, shift_plan
+from gait_search.mcts.incumbent import Incumbent, incumbent_arrays
 from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_CODES
-from gait_search.mcts.search import Scratch, Settings, choose, choose_arrays, simulate
-from gait_search.mcts.tree import (ENUMERATE_MAX_CHILDREN, UNEXPANDED, Tree, command_count, grown, new_tree,
-                                   reroot_arrays, slots_per_node)
-from gait_search.plan import Plan, execute
+from gait_search.mcts.search import Scratch, Settings, simulate
+from gait_search.mcts.tree import ENUMERATE_MAX_CHILDREN, Tree, command_count, grown, new_tree, slots_per_node
+from gait_search.mcts.walk import NO_COMMAND_LEFT, NODES, STEP, SWAPPED, USED, WALKED, finish_step, walk_steps
+from gait_search.plan import CHUNK_SECONDS, Plan, execute
 from gait_search.rng import make_rng
 
 INCUMBENT_STREAM = 1  # make_rng stream of the incumbent's greedy completions
@@ -56,13 +56,17 @@ def scratch_for(problem: Problem, net: tuple) -> Scratch:
 
 
 class SearchTree:
-    """A :class:`Tree` with its node count, growing by doubling, rerooted into a spare buffer."""
+    """A :class:`Tree` with its node count, growing by doubling, and the spare arrays it is rerooted into."""
 
     def __init__(self, problem: Problem, capacity: int, s0: np.ndarray, step0: int, previous_command: int):
         self.width = slots_per_node(problem.n_cirri, problem.rules.max_legs, problem.rules.allow_empty)
         self.tree = new_tree(s0, step0, capacity, problem.n_cirri, self.width, previous_command)
         self.n_nodes = 1
-        self.spare: Tree | None = None  # second set of arrays that reroot copies into
+        self._spare_arrays()
+
+    def _spare_arrays(self) -> None:
+        self.spare = Tree(*(np.empty_like(a) for a in self.tree))  # what a reroot copies the subtree into
+        self.queue = np.empty(self.capacity, np.int64)  # the reroot's breadth-first queue
 
     @property
     def capacity(self) -> int:
@@ -73,19 +77,10 @@ class SearchTree:
         need = self.n_nodes + free
         if need > self.capacity:
             self.tree = grown(self.tree, self.n_nodes, max(need, 2 * self.capacity))
+            self._spare_arrays()
 
-    def child(self, command: int) -> int:
-        """The root's child reached by ``command``, or ``UNEXPANDED`` (-1) when the search never tried it."""
-        n = int(self.tree.n_children[0])  # (a list: a kernel call would unbox every array of the tree)
-        commands = self.tree.commands[0, :n].tolist()
-        return int(self.tree.children[0, commands.index(command)]) if command in commands else UNEXPANDED
-
-    def reroot(self, child: int) -> None:
-        """Make ``child`` the root, keeping its subtree (copied into the spare buffers, then swapped)."""
-        if self.spare is None or self.spare.parent.shape[0] != self.capacity:
-            self.spare = Tree(*(np.empty_like(a) for a in self.tree))
-            self.queue = np.empty(self.capacity, np.int64)
-        self.n_nodes = int(reroot_arrays(*self.tree, child, *self.spare, self.queue))  # (bare arrays: faster)
+    def swap(self) -> None:
+        """The tree was rerooted into the spare arrays: they are the tree now."""
         self.tree, self.spare = self.spare, self.tree
 
 
@@ -164,111 +159,169 @@ def value_args(problem: Problem, config: MCTSConfig) -> tuple:
     return tuple(net), 1.0 / problem.params.detachment_length, 0.5 * problem.geometry.span
 
 
-def _load_kernels(problem: Problem, config: MCTSConfig, cfg: Settings, scratch: Scratch, prm, state, rng,
-                  values) -> None:
-    """Call every kernel once on throw-away copies so that loading compiled code (numba's disk
-    cache, or a first compilation) is not counted as search time."""
-    search = SearchTree(problem, 8, state, 0, NO_COMMAND)
-    search.n_nodes = int(simulate(search.tree, 1, 0, 4, prm, cfg, rng.copy(), scratch, *values))
-    choose(search.tree, 0, 0, cfg, rng.copy())
-    tree = search.tree
-    choose_arrays(tree.children, tree.n_children, tree.commands, tree.visits, tree.reward, tree.value_sum,
-                  tree.best_return, 0, 0, cfg.gamma, rng.copy())
-    search.child(NO_COMMAND)
-    search.reroot(0)
-    domain_execute(state.copy(), NO_COMMAND, toggle_draws(problem.params.p_switch, [NO_COMMAND], np.random.default_rng(0))[0],
-                   prm)
-    plan = np.full(problem.steps, UNPLANNED, np.int64)
-    rings = [np.empty((COMPLETION_WINDOW + 1, state.shape[0])), np.empty(COMPLETION_WINDOW + 1)]
-    played = np.zeros(1, np.int64)
-    value = complete_plan(state, 0, NO_COMMAND, plan, 0, prm, cfg, rng.copy(), scratch, *rings, played)
-    if problem.steps > 1:
-        shift_plan(1, 1, plan, prm, cfg, rng.copy(), scratch, *rings, played)
-    fortify(search.tree, 0, prm, 0, 1, cfg, rng.copy(), scratch, plan, value, plan.copy(), plan.copy(), *rings,
-            *(r.copy() for r in rings), played)
+class Walk:
+    """One rolling-horizon walk: the real state, the tree, the incumbent and the commands executed.
+
+    :meth:`run` drives searches of a fixed size by :func:`.walk.walk_steps` (one kernel call per
+    chunk of real steps), :meth:`run_stepwise` drives time budgets step by step through the same
+    kernels. ``steps_done`` (``counters[STEP]``) is kept in place as each step ends, so an
+    interrupted walk knows what it executed.
+    """
+
+    def __init__(self, problem: Problem, config: MCTSConfig, seed):
+        self.problem, self.config, self.seed = problem, config, seed
+        self.prm = problem.kernel_params()
+        self.rng = make_rng(seed)
+        self.world = ToggleStream(problem.params.p_switch, np.random.default_rng(seed))  # simulate_commands' draws
+        p_switch = problem.params.p_switch
+        self.chance = config.chance and 0.0 < p_switch < 1.0  # otherwise every outcome is certain: the plain tree
+        self.cfg = settings_for(problem, config, p_switch if self.chance else 0.0)
+        self.final_mode = FINAL_CODES[config.final]
+        self.reuse = config.reuse and not self.chance  # a chance tree is rebuilt every step: the outcome picks a subtree
+        self.state = problem.initial_state()
+        self.values = value_args(problem, config)
+        self.scratch = scratch_for(problem, self.values[0])
+        chunk = config.simulations if config.time_budget is None else TIME_BUDGET_CHUNK
+        self.search = SearchTree(problem, max(256, 2 * chunk + 1), self.state, 0, problem.previous_command)
+        self.commands = np.zeros(problem.steps, np.int64)
+        self.root_visits = np.zeros(problem.steps, np.int64)
+        self.counters = np.zeros(4, np.int64)  # walk.STEP, NODES, USED, SWAPPED
+        self.incumbent: Incumbent | None = None
+        # the fortified search and chance nodes plan for the likely outcome (commands succeed), like the closed-loop beam
+        self.tree_prm = problem.reliable_kernel_params() if config.plan_completion == "greedy" or self.chance else self.prm
+
+    @property
+    def steps_done(self) -> int:
+        return int(self.counters[STEP])
+
+    def start_incumbent(self) -> None:
+        """The incumbent's first plan (part of the search: called once the clock runs)."""
+        if self.config.plan_completion == "greedy":
+            problem, cfg = self.problem, self.cfg
+            one_leg = None if problem.rules.max_legs == 1 else settings_for(problem, self.config, max_legs=1)
+            self.incumbent = Incumbent(problem, self.config.candidates, cfg, one_leg, self.scratch, self.state,
+                                       make_rng(self.seed, INCUMBENT_STREAM))
+
+    def _walk_steps(self, t_stop: int) -> int:
+        search, world, c, inc = self.search, self.world, self.counters, self.incumbent
+        search.ensure(self.config.simulations)
+        world.reserve(self.problem.n_cirri)
+        c[STEP + 1:] = search.n_nodes, world.used, 0
+        arrays, model, inc_rng = (inc.arrays, inc.model, inc.rng) if inc is not None else self._no_incumbent()
+        why = walk_steps(search.tree, search.spare, search.queue, c, t_stop, self.config.simulations, self.state,
+                         self.commands, self.root_visits, world.buffer, self.problem.previous_command, self.prm,
+                         self.tree_prm, self.cfg, self.rng, self.scratch, *self.values, self.final_mode, self.reuse,
+                         arrays, model, inc_rng, inc is not None, self.config.candidates)
+        search.n_nodes, world.used = int(c[NODES]), int(c[USED])
+        if c[SWAPPED]:
+            search.swap()
+        return int(why)
+
+    def _no_incumbent(self) -> tuple:
+        """Arrays of the incumbent's type for a walk without one (the kernel is typed alike either way)."""
+        return incumbent_arrays(1, self.state.shape[0]), self.tree_prm, make_rng(0)
+
+    def run(self, progress=None) -> None:
+        """Walk with ``config.simulations`` per step, many steps per kernel call: the first call takes
+        one step, and each later one as many as the last call's pace fits in ``CHUNK_SECONDS``."""
+        steps, per_call = self.problem.steps, 1
+        while self.steps_done < steps:
+            began, before = time.perf_counter(), self.steps_done
+            why = self._walk_steps(min(steps, before + per_call))
+            if why == NO_COMMAND_LEFT:
+                break  # no legal command: execute() reports it
+            if progress is not None:
+                progress(self.steps_done, steps)
+            seconds = time.perf_counter() - began
+            if why == WALKED and seconds > 0:
+                per_call = max(1, int(CHUNK_SECONDS * (self.steps_done - before) / seconds))
+
+    def run_stepwise(self, budget: StepBudget | None = None, progress=None) -> None:
+        """Walk one real step per round of kernel calls, with the clock between them for a ``budget``
+        (without one: exactly the steps of :meth:`run`, which the tests hold it to)."""
+        search, inc, steps, sims = self.search, self.incumbent, self.problem.steps, self.config.simulations
+        for t in range(steps):
+            if budget is not None:
+                budget.begin()
+            if inc is not None:
+                inc.reevaluate(self.state, t, int(self.commands[t - 1]) if t else self.problem.previous_command)
+            if budget is None:
+                search.ensure(sims)
+                search.n_nodes = int(simulate(search.tree, search.n_nodes, 0, sims, self.tree_prm, self.cfg, self.rng,
+                                              self.scratch, *self.values))
+            else:
+                budget.search(search, lambda want: simulate(search.tree, search.n_nodes, 0, want, self.tree_prm,
+                                                            self.cfg, self.rng, self.scratch, *self.values),
+                              0.0 if inc is None else inc.candidate_seconds, 0 if inc is None else max(inc.candidates, 1))
+            command = NO_LEGAL_COMMAND
+            if inc is not None:
+                command = inc.offer(search.tree, None if budget is None else budget.deadline)
+            if budget is not None:
+                budget.searched()
+            self.world.reserve(self.problem.n_cirri)
+            command, n_nodes, swapped, used = finish_step(
+                search.tree, search.spare, search.queue, search.n_nodes, command, self.state, t, self.world.buffer,
+                self.world.used, self.prm, self.final_mode, self.reuse, self.cfg, self.rng, self.commands,
+                self.root_visits)
+            if command == NO_LEGAL_COMMAND:
+                break  # no legal command: execute() reports it
+            search.n_nodes, self.world.used = int(n_nodes), int(used)
+            if swapped:
+                search.swap()
+            self.counters[STEP] = t + 1
+            if progress is not None:
+                progress(t + 1, steps)
+            if budget is not None:
+                budget.end()
+
+    def load_kernels(self) -> None:
+        """Call the kernels this walk uses once, on throw-away copies, so that loading compiled code
+        (numba's disk cache, or a first compilation) is not counted as search time."""
+        problem, config, cfg, scratch, state = self.problem, self.config, self.cfg, self.scratch, self.state.copy()
+        search = SearchTree(problem, 8, state, 0, NO_COMMAND)
+        inc = None
+        if config.plan_completion == "greedy":
+            inc = Incumbent(problem, config.candidates, cfg, None, scratch, state, self.rng.copy())
+        arrays, model, inc_rng = (inc.arrays, inc.model, inc.rng) if inc is not None else self._no_incumbent()
+        world = np.zeros(problem.n_cirri)
+        rows = (np.zeros(problem.steps, np.int64), np.zeros(problem.steps, np.int64))
+        if config.time_budget is None:
+            walk_steps(search.tree, search.spare, search.queue, np.array([0, 1, 0, 0]), 1, 1, state, *rows, world,
+                       NO_COMMAND, self.prm, self.tree_prm, cfg, self.rng.copy(), scratch, *self.values,
+                       self.final_mode, self.reuse, arrays, model, inc_rng, inc is not None, config.candidates)
+            return
+        if inc is not None:
+            inc.reevaluate(state, 0, NO_COMMAND)
+        search.n_nodes = int(simulate(search.tree, 1, 0, 4, self.tree_prm, cfg, self.rng.copy(), scratch,
+                                      *self.values))
+        command = NO_LEGAL_COMMAND if inc is None else inc.offer(search.tree, time.perf_counter() + 60.0)
+        finish_step(search.tree, search.spare, search.queue, search.n_nodes, command, state, 0, world, 0, self.prm,
+                    self.final_mode, self.reuse, cfg, self.rng.copy(), *rows)
 
 
 def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | None = 0, progress=None) -> Plan:
     """Rolling-horizon MCTS: plan from the current state, take the first command, plan again.
 
-    ``progress(step, steps)``, if given, is called after every real step. A ``KeyboardInterrupt``
+    ``progress(step, steps)``, if given, is called as real steps are taken. A ``KeyboardInterrupt``
     during the search ends it early; the plan then holds the steps taken so far and
     ``extras["interrupted"] = True``.
     """
     config = config or MCTSConfig()
-    prm = problem.kernel_params()
-    rng = make_rng(seed)
-    world = ToggleStream(problem.params.p_switch, np.random.default_rng(seed))  # simulate_commands' draws
-    p_switch = problem.params.p_switch
-    chance = config.chance and 0.0 < p_switch < 1.0  # otherwise every outcome is certain: the plain tree
-    cfg = settings_for(problem, config, p_switch if chance else 0.0)
-    final_mode = FINAL_CODES[config.final]
-    chunk = config.simulations if config.time_budget is None else TIME_BUDGET_CHUNK
-    budget = None if config.time_budget is None else StepBudget(config.time_budget)
-    state = problem.initial_state()
-    values = value_args(problem, config)
-    scratch = scratch_for(problem, values[0])
-    search = SearchTree(problem, max(256, 2 * chunk + 1), state, 0, problem.previous_command)
-    commands: list[int] = []
-    root_visits: list[int] = []
+    walk = Walk(problem, config, seed)
+    walk.load_kernels()
     interrupted = False
-    _load_kernels(problem, config, cfg, scratch, prm, state, rng, values)
-    reuse = config.reuse and not chance  # a chance tree is rebuilt every step: the real outcome picks a subtree
     t_start = time.perf_counter()
-    incumbent = None
-    if config.plan_completion == "greedy":
-        one_leg = None if problem.rules.max_legs == 1 else settings_for(problem, config, max_legs=1)
-        incumbent = Incumbent(problem, config.candidates, cfg, one_leg, scratch, state,
-                              make_rng(seed, INCUMBENT_STREAM))
-    # the fortified search and chance nodes plan for the likely outcome (commands succeed), like the closed-loop beam
-    tree_prm = problem.reliable_kernel_params() if incumbent is not None or chance else prm
     try:
-        for t in range(problem.steps):
-            if budget is not None:
-                budget.begin()
-            previous = commands[-1] if commands else problem.previous_command
-            if incumbent is not None:
-                incumbent.reevaluate(state, t, previous)
-            if budget is None:
-                search.ensure(config.simulations)
-                search.n_nodes = int(simulate(search.tree, search.n_nodes, 0, config.simulations, tree_prm, cfg, rng,
-                                              scratch, *values))
-            else:
-                budget.search(search, lambda want: simulate(search.tree, search.n_nodes, 0, want, tree_prm, cfg, rng,
-                                                            scratch, *values),
-                              0.0 if incumbent is None else incumbent.candidate_seconds,
-                              0 if incumbent is None else max(config.candidates, 1))
-            tree = search.tree
-            command = NO_LEGAL_COMMAND
-            if incumbent is not None:
-                command = incumbent.offer(tree, None if budget is None else budget.deadline)
-            if budget is not None:
-                budget.searched()
-            if command == NO_LEGAL_COMMAND:
-                if chance:
-                    command = int(choose(tree, 0, final_mode, cfg, rng))
-                else:  # (the same choice, on bare arrays: a Tree argument costs microseconds a call)
-                    command = int(choose_arrays(tree.children, tree.n_children, tree.commands, tree.visits, tree.reward,
-                                                tree.value_sum, tree.best_return, 0, final_mode, cfg.gamma, rng))
-            if command == NO_LEGAL_COMMAND:
-                break  # no legal command: execute() reports it
-            root_visits.append(int(tree.visits[0]))
-            # the real step (its toggles may fail when p_switch < 1)
-            domain_execute(state, command, world.take(command), prm)
-            commands.append(command)
-            child = search.child(command)
-            if reuse and child >= 0 and np.array_equal(tree.states[child], state):
-                search.reroot(child)
-            else:
-                search = SearchTree(problem, search.capacity, state, t + 1, command)
-            if progress is not None:
-                progress(t + 1, problem.steps)
-            if budget is not None:
-                budget.end()
+        walk.start_incumbent()
+        if config.time_budget is None:
+            walk.run(progress)
+        else:
+            walk.run_stepwise(StepBudget(config.time_budget), progress)
     except KeyboardInterrupt:
         interrupted = True
     elapsed = time.perf_counter() - t_start
-    extras = {"root_visits": root_visits, "interrupted": interrupted}
-    if incumbent is not None:
-        extras["plan_improvements"] = incumbent.improvements  # searches whose candidate beat the incumbent
-    return execute(problem, "mcts", asdict(config), commands, seed, elapsed, extras)
+    done = walk.steps_done
+    extras = {"root_visits": walk.root_visits[:done].tolist(), "interrupted": interrupted}
+    if walk.incumbent is not None:
+        extras["plan_improvements"] = walk.incumbent.improvements  # searches whose candidate beat the incumbent
+    return execute(problem, "mcts", asdict(config), walk.commands[:done].tolist(), seed, elapsed, extras)

@@ -40,6 +40,7 @@ live in rings of ``COMPLETION_WINDOW + 1`` rows indexed by ``step % rows``.
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -211,10 +212,99 @@ def fortify(tree, root, prm, first, stop, cfg, rng, sc, incumbent, incumbent_ret
     return best, replaced, stop >= order.shape[0]
 
 
+# the incumbent's bookkeeping, kept in :attr:`IncumbentArrays.meta` so that kernels update it in place
+START, END, PREVIOUS, IMPROVEMENTS, REPLAYS, SHIFTS = range(6)
+
+
+class IncumbentArrays(NamedTuple):
+    """What the incumbent is, as the kernels take it (rings of ``COMPLETION_WINDOW + 1`` rows, plans by step)."""
+
+    plan: np.ndarray  # (T,) int64 the incumbent's commands by absolute step (``UNPLANNED``: none yet)
+    states: np.ndarray  # (R, S) its states, before each command of the window and at its end
+    gains: np.ndarray  # (R,) its step gains
+    work: np.ndarray  # (T,) a candidate's commands (scratch)
+    path: np.ndarray  # (T,) a root child's best stored path (scratch)
+    work_states: np.ndarray  # (R, S) a candidate's states (scratch)
+    work_gains: np.ndarray  # (R,) a candidate's gains (scratch)
+    played: np.ndarray  # (1,) commands completed so far: initial plans, shifts, replays, candidates
+    meta: np.ndarray  # (6,) int64: START, END of the window planned, PREVIOUS command before START, and the
+    # counts of IMPROVEMENTS (searches whose candidate won), REPLAYS (windows replayed) and SHIFTS
+    value: np.ndarray  # (1,) float64 its value over the window (``-inf``: it ran out of legal commands)
+
+
+def incumbent_arrays(steps: int, state_size: int) -> IncumbentArrays:
+    """Arrays for an incumbent of a ``steps``-command walk (no plan yet)."""
+    rows = COMPLETION_WINDOW + 1
+    return IncumbentArrays(np.full(steps, UNPLANNED, np.int64), np.empty((rows, state_size)), np.empty(rows),
+                           np.empty(steps, np.int64), np.empty(steps, np.int64), np.empty((rows, state_size)),
+                           np.empty(rows), np.zeros(1, np.int64), np.zeros(6, np.int64), np.full(1, -np.inf))
+
+
+@njit(cache=True, inline="always")
+def same_state(a, b):
+    """``np.array_equal`` of two state vectors (NaN equals nothing), without leaving the kernel."""
+    for j in range(a.shape[0]):
+        if a[j] != b[j]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def as_planned(inc, state, t, previous_command):
+    """Whether the walk reached step ``t`` in ``state`` as the incumbent planned (so its window can be shifted)."""
+    meta = inc.meta
+    if not np.isfinite(inc.value[0]) or not meta[START] <= t <= meta[START] + 1 or t > meta[END]:
+        return False
+    before = inc.plan[t - 1] if t > meta[START] else meta[PREVIOUS]
+    return previous_command == before and same_state(state, inc.states[t % inc.gains.shape[0]])
+
+
+@njit(cache=True)
+def reevaluate(inc, state, t, previous_command, model, cfg, rng, sc):
+    """The incumbent's value from the real ``state`` after ``t`` commands: shifted when the step went as
+    planned, else replayed (a failed toggle moves it; an illegal command is re-completed)."""
+    meta = inc.meta
+    if as_planned(inc, state, t, previous_command):
+        if t > meta[START]:
+            meta[SHIFTS] += 1
+            inc.value[0] = shift_plan(t, meta[END], inc.plan, model, cfg, rng, sc, inc.states, inc.gains, inc.played)
+    else:
+        meta[REPLAYS] += 1
+        inc.value[0] = complete_plan(state, t, previous_command, inc.plan, max(0, meta[END] - t), model, cfg, rng, sc,
+                                     inc.states, inc.gains, inc.played)
+    meta[START] = t
+    meta[END] = window_end(t, cfg.horizon)
+    meta[PREVIOUS] = previous_command
+
+
+@njit(cache=True)
+def offer(inc, tree, first, stop, model, cfg, rng, sc):
+    """Let the root children ranked ``first .. stop - 1`` challenge the incumbent (:func:`fortify`);
+    returns whether the ranks ran out before ``stop``."""
+    value, replaced, exhausted = fortify(tree, 0, model, first, stop, cfg, rng, sc, inc.plan, inc.value[0], inc.work,
+                                         inc.path, inc.states, inc.gains, inc.work_states, inc.work_gains, inc.played)
+    inc.value[0] = value
+    inc.meta[IMPROVEMENTS] += replaced
+    return exhausted
+
+
+@njit(cache=True, inline="always")
+def planned_command(inc, t):
+    """The incumbent's command after ``t`` commands, or ``NO_LEGAL_COMMAND`` when it has none."""
+    return inc.plan[t] if np.isfinite(inc.value[0]) else NO_LEGAL_COMMAND
+
+
+@njit(cache=True, inline="always")
+def candidate_stop(n_children, candidates):
+    """How many root children are offered (``candidates``; 0: all)."""
+    return n_children if candidates == 0 else min(candidates, n_children)
+
+
 class Incumbent:
     """The fortified rollout's incumbent plan: a command sequence over the completion window and its
     exact return under the model with reliable commands (the most likely outcome), kept and shifted
-    from step to step (module docstring).
+    from step to step (module docstring). Its arrays are :attr:`arrays`; the walk's kernels
+    (:mod:`.walk`) update them, and the methods here call the same kernels from Python.
 
     The first is the better of the greedy plan under the rules' cap (``cfg``) and the greedy plan
     of one leg per step (``one_leg``: legal under any cap), so the loop never starts below one
@@ -225,66 +315,53 @@ class Incumbent:
         # its own random stream (greedy ties): the tree's draws stay those of the search without it
         self.candidates, self.cfg, self.scratch, self.rng = candidates, cfg, scratch, rng
         self.model = problem.reliable_kernel_params()
-        self.value = -np.inf
-        self.improvements = 0
-        self.replays = 0  # windows replayed from a real state that was not the planned one
-        rows, size = COMPLETION_WINDOW + 1, state.shape[0]
-        self.work_states, self.work_gains = np.empty((rows, size)), np.empty(rows)
-        self.played = np.zeros(1, np.int64)  # commands completed so far (initial plans, shifts, replays, candidates)
+        best = None
         for settings in (cfg,) if one_leg is None else (cfg, one_leg):
-            plan, states, gains = np.full(problem.steps, UNPLANNED, np.int64), np.empty((rows, size)), np.empty(rows)
-            value = float(complete_plan(state, 0, problem.previous_command, plan, 0, self.model, settings, self.rng,
-                                        scratch, states, gains, self.played))
-            if settings is cfg or value > self.value:
-                self.plan, self.value, self.states, self.gains = plan, value, states, gains
-        self.work, self.path = np.empty_like(self.plan), np.empty_like(self.plan)
-        self.start, self.end = 0, int(window_end(0, cfg.horizon))  # the window planned: [start, end)
-        self.previous_command = problem.previous_command
+            arrays = incumbent_arrays(problem.steps, state.shape[0])
+            arrays.value[0] = complete_plan(state, 0, problem.previous_command, arrays.plan, 0, self.model, settings,
+                                            self.rng, scratch, arrays.states, arrays.gains,
+                                            arrays.played if best is None else best.played)
+            if best is None or arrays.value[0] > best.value[0]:
+                best = arrays if best is None else arrays._replace(played=best.played)
+        self.arrays = best
+        best.meta[END] = window_end(0, cfg.horizon)  # the window planned: [START, END)
+        best.meta[PREVIOUS] = problem.previous_command
         self.candidate_seconds = 0.0  # the last candidate's completion time (time budgets)
 
-    def _as_planned(self, state: np.ndarray, t: int, previous_command: int) -> bool:
-        """Whether the walk reached step ``t`` as the incumbent planned (so its window can be shifted)."""
-        if not np.isfinite(self.value) or not self.start <= t <= self.start + 1 or t > self.end:
-            return False
-        before = self.plan[t - 1] if t > self.start else self.previous_command
-        return previous_command == before and np.array_equal(state, self.states[t % self.gains.shape[0]])
+    @property
+    def value(self) -> float:
+        return float(self.arrays.value[0])
+
+    @property
+    def improvements(self) -> int:
+        return int(self.arrays.meta[IMPROVEMENTS])
+
+    @property
+    def replays(self) -> int:
+        return int(self.arrays.meta[REPLAYS])
+
+    @property
+    def shifts(self) -> int:
+        return int(self.arrays.meta[SHIFTS])
 
     def reevaluate(self, state: np.ndarray, t: int, previous_command: int) -> None:
-        """Its return from the real state: shifted when the step went as planned, else replayed (a
-        failed toggle moves it; an illegal command is re-completed)."""
-        if self._as_planned(state, t, previous_command):
-            if t > self.start:
-                self.value = float(shift_plan(t, self.end, self.plan, self.model, self.cfg, self.rng, self.scratch,
-                                              self.states, self.gains, self.played))
-        else:
-            self.replays += 1
-            self.value = float(complete_plan(state, t, previous_command, self.plan, max(0, self.end - t), self.model,
-                                             self.cfg, self.rng, self.scratch, self.states, self.gains, self.played))
-        self.start, self.end, self.previous_command = t, int(window_end(t, self.cfg.horizon)), previous_command
-
-    def _fortify(self, tree, first: int, stop: int) -> bool:
-        value, replaced, exhausted = fortify(tree, 0, self.model, first, stop, self.cfg, self.rng, self.scratch,
-                                             self.plan, self.value, self.work, self.path, self.states, self.gains,
-                                             self.work_states, self.work_gains, self.played)
-        self.value = float(value)
-        self.improvements += int(replaced)
-        return bool(exhausted)
+        """:func:`reevaluate` (its value from the real state)."""
+        reevaluate(self.arrays, state, t, previous_command, self.model, self.cfg, self.rng, self.scratch)
 
     def offer(self, tree, deadline: float | None = None) -> int:
         """Let the tree's candidates challenge it (with a ``deadline`` on :func:`time.perf_counter`:
         one at a time, while the next one is expected to end in time); returns the command to
         execute now (``NO_LEGAL_COMMAND``: none)."""
-        n = int(tree.n_children[0])
-        stop = n if self.candidates == 0 else min(self.candidates, n)
+        stop = int(candidate_stop(int(tree.n_children[0]), self.candidates))
         if deadline is None:
-            self._fortify(tree, 0, stop)
+            offer(self.arrays, tree, 0, stop, self.model, self.cfg, self.rng, self.scratch)
         else:
             for i in range(stop):
                 began = time.perf_counter()
                 if began + self.candidate_seconds > deadline:
                     break
-                exhausted = self._fortify(tree, i, i + 1)
+                exhausted = offer(self.arrays, tree, i, i + 1, self.model, self.cfg, self.rng, self.scratch)
                 self.candidate_seconds = time.perf_counter() - began
                 if exhausted:
                     break
-        return int(self.plan[tree.step[0]]) if np.isfinite(self.value) else NO_LEGAL_COMMAND
+        return int(planned_command(self.arrays, int(tree.step[0])))

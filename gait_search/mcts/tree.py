@@ -208,47 +208,36 @@ def reroot(tree, new_root, out, queue):
     exactly what a search rooted at ``new_root`` would have accumulated from the same simulations.
     ``queue`` is (M,) int64 scratch. Returns the number of nodes copied.
     """
-    return reroot_arrays(*tree, new_root, *out, queue)
-
-
-@njit(cache=True)
-def reroot_arrays(parent, action, step, visits, n_legal, n_open, n_children, reward, value_sum, best_return, failed,
-                  next_outcome, leaf_value, states, proposal, children, commands, new_root, o_parent, o_action, o_step,
-                  o_visits, o_n_legal, o_n_open, o_n_children, o_reward, o_value_sum, o_best_return, o_failed,
-                  o_next_outcome, o_leaf_value, o_states, o_proposal, o_children, o_commands, queue):
-    """:func:`reroot` on the arrays of the two trees, in :class:`Tree` field order (``o_``: of ``out``):
-    what the driver calls every real step (numba types a :class:`Tree` argument far slower than bare
-    arrays)."""
     queue[0] = new_root
     head = 0
     tail = 1
     while head < tail:
         old = queue[head]
-        o_action[head] = action[old]
-        o_step[head] = step[old]
-        o_visits[head] = visits[old]
-        o_n_legal[head] = n_legal[old]
-        o_n_open[head] = n_open[old]
-        o_n_children[head] = n_children[old]
-        o_reward[head] = reward[old]
-        o_value_sum[head] = value_sum[old]
-        o_best_return[head] = best_return[old]
-        o_failed[head] = failed[old]
-        o_next_outcome[head] = NO_NODE  # (chance trees are rebuilt every step, never rerooted)
-        o_leaf_value[head] = leaf_value[old]
-        copy_state(o_states[head], states[old])
-        if n_legal[old] > ENUMERATE_MAX_CHILDREN:
-            copy_state(o_proposal[head], proposal[old])
-        for j in range(n_children[old]):
-            c = children[old, j]
-            o_commands[head, j] = commands[old, j]
+        out.action[head] = tree.action[old]
+        out.step[head] = tree.step[old]
+        out.visits[head] = tree.visits[old]
+        out.n_legal[head] = tree.n_legal[old]
+        out.n_open[head] = tree.n_open[old]
+        out.n_children[head] = tree.n_children[old]
+        out.reward[head] = tree.reward[old]
+        out.value_sum[head] = tree.value_sum[old]
+        out.best_return[head] = tree.best_return[old]
+        out.failed[head] = tree.failed[old]
+        out.next_outcome[head] = NO_NODE  # (chance trees are rebuilt every step, never rerooted)
+        out.leaf_value[head] = tree.leaf_value[old]
+        copy_state(out.states[head], tree.states[old])
+        if tree.n_legal[old] > ENUMERATE_MAX_CHILDREN:
+            copy_state(out.proposal[head], tree.proposal[old])
+        for j in range(tree.n_children[old]):
+            c = tree.children[old, j]
+            out.commands[head, j] = tree.commands[old, j]
             if c >= 0:
-                o_children[head, j] = tail
-                o_parent[tail] = head
+                out.children[head, j] = tail
+                out.parent[tail] = head
                 queue[tail] = c
                 tail += 1
             else:
-                o_children[head, j] = c
+                out.children[head, j] = c
         head += 1
-    o_parent[0] = NO_NODE
+    out.parent[0] = NO_NODE
     return tail
