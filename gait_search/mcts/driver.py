@@ -2,9 +2,10 @@
 
 One driver for every cap on legs per command: the tree (:mod:`.tree`) lists or samples its
 children, the leaf modes, chance nodes and the incumbent (:mod:`.incumbent`) work at every
-``max_legs``. The real step ``t`` consumes :func:`walker.rules.toggle_draw_count` uniforms of the
-seed's generator, drawn as :func:`walker.commands.toggle_draws` draws them, so the plan replays
-through ``walker simulate --seed``.
+``max_legs``. A real step is a few kernels (:mod:`.walk`); searches of a fixed size run many real
+steps per kernel call, time budgets one part at a time with the clock between. The real step
+``t`` consumes :func:`walker.rules.toggle_draw_count` uniforms of the seed's generator, drawn as
+:func:`walker.commands.toggle_draws` draws them, so the plan replays through ``walker simulate --seed``.
 """
 
 from __future__ import annotations
@@ -159,6 +160,9 @@ def value_args(problem: Problem, config: MCTSConfig) -> tuple:
     return tuple(net), 1.0 / problem.params.detachment_length, 0.5 * problem.geometry.span
 
 
+_LOADED: set = set()  # the kinds of walk whose kernels this process has loaded (Walk.load_kernels)
+
+
 class Walk:
     """One rolling-horizon walk: the real state, the tree, the incumbent and the commands executed.
 
@@ -187,6 +191,7 @@ class Walk:
         self.root_visits = np.zeros(problem.steps, np.int64)
         self.counters = np.zeros(4, np.int64)  # walk.STEP, NODES, USED, SWAPPED
         self.incumbent: Incumbent | None = None
+        self._placeholder = None  # (see _no_incumbent)
         # the fortified search and chance nodes plan for the likely outcome (commands succeed), like the closed-loop beam
         self.tree_prm = problem.reliable_kernel_params() if config.plan_completion == "greedy" or self.chance else self.prm
 
@@ -219,7 +224,9 @@ class Walk:
 
     def _no_incumbent(self) -> tuple:
         """Arrays of the incumbent's type for a walk without one (the kernel is typed alike either way)."""
-        return incumbent_arrays(1, self.state.shape[0]), self.tree_prm, make_rng(0)
+        if self._placeholder is None:
+            self._placeholder = incumbent_arrays(1, self.state.shape[0]), self.tree_prm, np.zeros(1, np.uint64)
+        return self._placeholder
 
     def run(self, progress=None) -> None:
         """Walk with ``config.simulations`` per step, many steps per kernel call: the first call takes
@@ -276,7 +283,14 @@ class Walk:
 
     def load_kernels(self) -> None:
         """Call the kernels this walk uses once, on throw-away copies, so that loading compiled code
-        (numba's disk cache, or a first compilation) is not counted as search time."""
+        (numba's disk cache, or a first compilation) is not counted as search time; once per process
+        and kind of walk (every walk passes the kernels arguments of the same types)."""
+        kind = (self.config.time_budget is None, self.config.plan_completion, self.config.leaf == "learned")
+        if kind not in _LOADED:
+            self._call_kernels()
+            _LOADED.add(kind)
+
+    def _call_kernels(self) -> None:
         problem, config, cfg, scratch, state = self.problem, self.config, self.cfg, self.scratch, self.state.copy()
         search = SearchTree(problem, 8, state, 0, NO_COMMAND)
         inc = None
