@@ -38,7 +38,7 @@ from gait_search.children import RANDOM_CHILDREN, children_into, max_children, s
 from gait_search.closed_loop import closed_loop, executors, replan_problem
 from gait_search.configs import BeamConfig, GreedyConfig
 from gait_search.domain import LAG, Problem, domain_execute, domain_n_legs
-from gait_search.plan import CHUNK_SECONDS, Plan, execute, warm_up
+from gait_search.plan import Plan, execute, steps_per_call, warm_up
 from gait_search.rng import make_rng, randint
 
 @njit(cache=True)
@@ -181,7 +181,7 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
     parents = np.zeros((problem.steps, width), np.int64)
     commands = np.zeros((problem.steps, width), np.int64)
     n_beams, done, interrupted = 1, t0, False
-    chunk = 1  # steps per kernel call: doubled while a call is quick, so progress and Ctrl-C stay prompt
+    chunk = 1  # steps per kernel call (steps_per_call)
     try:
         while done < problem.steps:
             started = time.perf_counter()
@@ -190,13 +190,11 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
                 prm, *rules.kernel_args, RANDOM_CHILDREN, binom, rng, scratch, child_cmd, child_score, next_states,
                 parents, commands, cand_parent, cand_cmd, cand_score, perm)
             stuck = reached < min(problem.steps, done + chunk)
-            done = reached
+            chunk, done = steps_per_call(reached - done, time.perf_counter() - started), reached
             if progress is not None:
                 progress(done, problem.steps)
             if stuck:
                 break
-            if time.perf_counter() - started < CHUNK_SECONDS:
-                chunk *= 2
     except KeyboardInterrupt:
         interrupted = True
     return _best_sequence(commands, parents, t0, done), interrupted

@@ -16,9 +16,15 @@ from walker.errors import WalkerInputError
 from walker.model import Trajectory
 from gait_search.domain import Problem
 
-# a planner that runs many steps per kernel call (beam, MCTS) doubles the steps of the next call while a
-# call took less than this: progress stays fresh and Ctrl-C prompt, and Python's per-call cost is paid rarely
-CHUNK_SECONDS = 0.05
+CHUNK_SECONDS = 0.05  # what one kernel call of a planner that runs many steps per call (beam, MCTS) aims at
+
+
+def steps_per_call(steps: int, seconds: float) -> int:
+    """How many steps the next kernel call should run, the last one having run ``steps`` in ``seconds``:
+    as many as fit in :data:`CHUNK_SECONDS` at that pace, so progress stays fresh and Ctrl-C prompt
+    while a kernel call's own cost (microseconds of argument boxing) is paid rarely. The first call
+    of a walk runs one step, which measures the pace."""
+    return max(1, int(CHUNK_SECONDS * steps / seconds)) if seconds > 0 else 2 * max(steps, 1)
 
 
 @dataclass

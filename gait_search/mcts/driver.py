@@ -26,7 +26,7 @@ from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_C
 from gait_search.mcts.search import Scratch, Settings, simulate
 from gait_search.mcts.tree import ENUMERATE_MAX_CHILDREN, Tree, command_count, grown, new_tree, slots_per_node
 from gait_search.mcts.walk import NO_COMMAND_LEFT, NODES, STEP, SWAPPED, USED, WALKED, finish_step, walk_steps
-from gait_search.plan import CHUNK_SECONDS, Plan, execute
+from gait_search.plan import Plan, execute, steps_per_call
 from gait_search.rng import make_rng
 
 INCUMBENT_STREAM = 1  # make_rng stream of the incumbent's greedy completions
@@ -229,8 +229,7 @@ class Walk:
         return self._placeholder
 
     def run(self, progress=None) -> None:
-        """Walk with ``config.simulations`` per step, many steps per kernel call: the first call takes
-        one step, and each later one as many as the last call's pace fits in ``CHUNK_SECONDS``."""
+        """Walk with ``config.simulations`` per step, many steps per kernel call (:func:`gait_search.plan.steps_per_call`)."""
         steps, per_call = self.problem.steps, 1
         while self.steps_done < steps:
             began, before = time.perf_counter(), self.steps_done
@@ -239,9 +238,8 @@ class Walk:
                 break  # no legal command: execute() reports it
             if progress is not None:
                 progress(self.steps_done, steps)
-            seconds = time.perf_counter() - began
-            if why == WALKED and seconds > 0:
-                per_call = max(1, int(CHUNK_SECONDS * (self.steps_done - before) / seconds))
+            if why == WALKED:
+                per_call = steps_per_call(self.steps_done - before, time.perf_counter() - began)
 
     def run_stepwise(self, budget: StepBudget | None = None, progress=None) -> None:
         """Walk one real step per round of kernel calls, with the clock between them for a ``budget``
