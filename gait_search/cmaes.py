@@ -21,10 +21,11 @@ When commands may fail (``p_switch < 1``) it runs closed loop, like the beam
 (:func:`gait_search.closed_loop.closed_loop`): the evolution assumes every command succeeds, the plan is
 executed with the world's toggle draws (:func:`walker.commands.toggle_draws`, so ``walker simulate
 --p-switch P --seed S`` replays it), and whenever the real state differs
-from the planned one the evolution runs again for the remaining ``R`` steps from the real state: with
-``evaluations * R / steps`` evaluations (the same number per dimension as the first plan), started
-from the old plan's remaining preference rows, which also remain a candidate (a re-plan is never
-worse than going on with the old plan). pycma's seed of the re-plan after ``t`` commands comes from
+from the planned one the evolution runs again for the next ``R`` steps from the real state (the rest of
+the horizon, or :data:`gait_search.closed_loop.REPLAN_WINDOW` steps when more are left, so a step's
+cost does not grow with the horizon): with ``evaluations * R / steps`` evaluations, started from the
+old plan's remaining preference rows (zero rows past its end), which also remain a candidate (a
+re-plan is never worse over its window than going on with the old plan). pycma's seed of the re-plan after ``t`` commands comes from
 ``(seed, t)``. Ctrl-C keeps the best gait found so far (marked ``interrupted``).
 
 Settings: :class:`gait_search.configs.CMAESConfig`.
@@ -41,7 +42,7 @@ from numba import njit
 
 from walker.physics import gait_state_of
 from walker.rules import best_subset
-from gait_search.closed_loop import closed_loop, executors
+from gait_search.closed_loop import closed_loop, executors, replan_problem
 from gait_search.configs import CMAESConfig
 from gait_search.domain import NO_LEGAL_COMMAND, Problem, domain_step
 from gait_search.plan import Plan, execute
@@ -133,17 +134,19 @@ def _decoder(problem: Problem, start: Start, rng):
                                                      *problem.rules.kernel_args, rng, chosen, gains)
 
 
-def _evolve(problem: Problem, config: CMAESConfig, seed, progress, rng, start: Start | None = None):
-    """Run pycma for the steps left after ``start`` (default: the whole horizon from the start; the first
-    plan has ``config.evaluations`` and pycma's seed :func:`cma_seed`, a re-plan fewer); returns (best
-    preference matrix, best distance, best-so-far per generation, evaluations, interrupted)."""
+def _evolve(problem: Problem, config: CMAESConfig, seed, progress, rng, start: Start | None = None,
+            end: int | None = None):
+    """Run pycma for the steps from ``start`` to ``end`` (default: the whole horizon from the start; the
+    first plan has ``config.evaluations`` and pycma's seed :func:`cma_seed`, a re-plan of R steps
+    ``evaluations * R / steps``); returns (best preference matrix, best distance over those steps,
+    best-so-far per generation, evaluations, interrupted)."""
     start = start or _first_start(problem)
+    steps, n = (problem.steps if end is None else end) - start.done, problem.n_cirri
     if start.done == 0:
         budget, seed_option = config.evaluations, cma_seed(seed)
     else:
-        budget = max(config.population, config.evaluations * (problem.steps - start.done) // problem.steps)
+        budget = max(config.population, config.evaluations * steps // problem.steps)
         seed_option = _replan_cma_seed(seed, start.done)
-    steps, n = problem.steps - start.done, problem.n_cirri
     decode = _decoder(problem, start, rng)
     chosen = np.empty((config.population, steps), np.int64)
     gains = np.empty(config.population)
@@ -188,9 +191,12 @@ def _closed_loop_plan(problem: Problem, config: CMAESConfig, seed, rng, progress
     first, spent, current = {}, [0], {"prefs": None, "done": 0}  # the first evolution; evaluations; the plan
 
     def search(state, prev, done):
-        warm = None if current["prefs"] is None else current["prefs"][done - current["done"]:]
+        end = replan_problem(problem, done).steps  # the re-plan window: the rest of the horizon while it fits
+        warm = None if current["prefs"] is None else current["prefs"][done - current["done"]:end - current["done"]]
+        if warm is not None and 0 < len(warm) < end - done:  # the old plan ends inside the new window
+            warm = np.vstack([warm, np.zeros((end - done - len(warm), problem.n_cirri))])
         start = Start(state.copy(), prev, done, model, warm if warm is not None and len(warm) else None)
-        prefs, best_gain, history, evaluations, stopped = _evolve(problem, config, seed, None, rng, start)
+        prefs, best_gain, history, evaluations, stopped = _evolve(problem, config, seed, None, rng, start, end)
         spent[0] += evaluations
         if not first:
             first.update(generations=len(history), best_evaluated=best_gain, best_by_generation=history)

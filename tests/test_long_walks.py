@@ -148,6 +148,37 @@ def test_windowed_closed_loop_replans_cost_the_window_not_the_horizon():
     assert max(lengths) <= REPLAN_WINDOW and replans >= 350 // REPLAN_WINDOW
 
 
+def test_closed_loop_cmaes_replans_a_window_and_walks_the_whole_horizon(monkeypatch):
+    """Each CMA-ES re-plan evolves at most REPLAN_WINDOW steps with the evaluations of that many steps
+    (evaluations x R / steps), warm-started from the old plan's rows (padded past its end), and the
+    executed walk is legal, whole and replays through the simulator with the seed."""
+    from gait_search import cmaes
+    from gait_search.closed_loop import REPLAN_WINDOW
+    from gait_search.configs import CMAESConfig
+    from gait_search.domain import Problem
+    from tests.test_joint import assert_legal_and_replays
+    from walker.params import WalkerParams
+
+    problem = Problem.make(260, params=dataclasses.replace(WalkerParams(), p_switch=0.9))
+    config = CMAESConfig(evaluations=2600)
+    calls, evolve = [], cmaes._evolve
+
+    def recording(problem_, config_, seed, progress, rng, start=None, end=None):
+        result = evolve(problem_, config_, seed, progress, rng, start, end)
+        calls.append((start.done, end, result[3], None if start.warm is None else start.warm.shape))
+        return result
+
+    monkeypatch.setattr(cmaes, "_evolve", recording)
+    plan = cmaes.cmaes_plan(problem, config, seed=1)
+    assert len(plan.commands) == 260 and plan.extras["replans"] == len(calls) > 260 // REPLAN_WINDOW
+    for done, end, evaluations, warm in calls:
+        assert end - done == min(REPLAN_WINDOW, 260 - done)
+        if done:  # a re-plan: the evaluations of its steps, and a warm start of exactly its window
+            assert evaluations <= max(config.population, config.evaluations * (end - done) // 260)
+            assert warm is None or warm == (end - done, problem.n_cirri)
+    assert_legal_and_replays(plan)
+
+
 # -- pictures of long walks ----------------------------------------------------------------------------------
 
 def test_frame_windows_default_to_the_last_steps_of_a_long_walk_and_follow_python_slices():
