@@ -33,12 +33,17 @@ from dataclasses import asdict, replace
 import numpy as np
 from numba import njit
 
+from walker.layout import CX
 from walker.rules import binomial_table
 from gait_search.children import RANDOM_CHILDREN, children_into, max_children, scratch_states, score_children
 from gait_search.closed_loop import closed_loop, executors, replan_problem
 from gait_search.configs import BeamConfig, GreedyConfig
 from gait_search.domain import LAG, Problem, domain_execute, domain_n_legs
 from gait_search.plan import Plan, execute, steps_per_call, warm_up
+
+# past this many steps before the end, a child's score also values its heading (heading_weight): a
+# long walk's x is decided by where the cell points, which the committed steps cannot see
+STRAIGHT_ON_AFTER = 100
 from gait_search.rng import make_rng, randint
 
 @njit(cache=True)
@@ -85,7 +90,7 @@ def _best_first(scores, perm, width):
 
 
 @njit(cache=True)
-def _beam_step(states, prev, n_beams, horizon, random_ties, prm, min_attached, no_repeat, max_legs, allow_empty,
+def _beam_step(states, prev, n_beams, horizon, heading, random_ties, prm, min_attached, no_repeat, max_legs, allow_empty,
                n_random, binom, rng, scratch, child_cmd, child_score, next_states, parent_out, command_out,
                cand_parent, cand_cmd, scores, perm):
     """One step of :func:`beam_steps`: extend the ``n_beams`` rows of ``states`` (``prev``: their last
@@ -105,7 +110,7 @@ def _beam_step(states, prev, n_beams, horizon, random_ties, prm, min_attached, n
     if nc == 0:
         return 0, cand_parent, cand_cmd, scores, perm
     scores, perm = _grown(scores, nc), _grown(perm, nc)
-    score_children(states, cand_parent, cand_cmd, nc, prm, horizon, scratch, scores)
+    score_children(states, cand_parent, cand_cmd, nc, prm, horizon, heading, scratch, scores)
     for i in range(nc):
         perm[i] = i
     if random_ties:  # a random permutation before a stable sort breaks ties at random
@@ -125,10 +130,23 @@ def _beam_step(states, prev, n_beams, horizon, random_ties, prm, min_attached, n
     return kept, cand_parent, cand_cmd, scores, perm
 
 
+@njit(cache=True, inline="always")
+def heading_weight(best, x_start, t_start, t, steps):
+    """What the heading is worth to a child at step ``t`` of a walk of ``steps`` (:func:`score_children`
+    adds this times its heading's cosine): the steps beyond the next :data:`STRAIGHT_ON_AFTER`,
+    walked at the best beam's speed so far (``best``: its state; the search started at
+    ``x_start`` after ``t_start`` commands). 0 within that many steps of the end, so walks of
+    up to that many steps are ranked by their x alone."""
+    beyond = steps - (t + 1) - STRAIGHT_ON_AFTER
+    if beyond <= 0 or t <= t_start:
+        return 0.0
+    return beyond * max(0.0, best[CX] - x_start) / (t - t_start)
+
+
 @njit(cache=True)
 def beam_steps(states, prev, n_beams, t_from, t_to, steps, lookahead, random_ties, prm, min_attached, no_repeat,
                max_legs, allow_empty, n_random, binom, rng, scratch, child_cmd, child_score, next_states, parents,
-               commands, cand_parent, cand_cmd, scores, perm):
+               commands, cand_parent, cand_cmd, scores, perm, x_start, t_start):
     """Steps ``t_from .. t_to - 1`` of a beam over a horizon of ``steps``: at each, every kept row of
     ``states`` (``prev``: their last commands) is extended by each of its children, and the
     ``width`` best (``width`` = rows of ``states``) are kept, best first; ``parents[t]`` and
@@ -142,7 +160,7 @@ def beam_steps(states, prev, n_beams, t_from, t_to, steps, lookahead, random_tie
     for t in range(t_from, t_to):
         horizon = max(0, min(lookahead, steps - t - 1))
         kept, cand_parent, cand_cmd, scores, perm = _beam_step(
-            states, prev, n_beams, horizon, random_ties, prm, min_attached, no_repeat, max_legs, allow_empty,
+            states, prev, n_beams, horizon, heading_weight(states[0], x_start, t_start, t, steps), random_ties, prm, min_attached, no_repeat, max_legs, allow_empty,
             n_random, binom, rng, scratch, child_cmd, child_score, next_states, parents[t], commands[t], cand_parent,
             cand_cmd, scores, perm)
         if kept == 0:
@@ -188,7 +206,7 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
             n_beams, reached, cand_parent, cand_cmd, cand_score, perm = beam_steps(
                 states, prev, n_beams, done, min(problem.steps, done + chunk), problem.steps, lookahead, random_ties,
                 prm, *rules.kernel_args, RANDOM_CHILDREN, binom, rng, scratch, child_cmd, child_score, next_states,
-                parents, commands, cand_parent, cand_cmd, cand_score, perm)
+                parents, commands, cand_parent, cand_cmd, cand_score, perm, s0[CX], t0)
             stuck = reached < min(problem.steps, done + chunk)
             chunk, done = steps_per_call(reached - done, time.perf_counter() - started), reached
             if progress is not None:

@@ -28,12 +28,14 @@ and scores each like the beam: x one step on plus the committed gain of the next
 
 from __future__ import annotations
 
+import math
 from math import comb
 
 import numpy as np
 from numba import njit, prange
 
 from walker import rules
+from walker.layout import THETA
 from walker.physics import gait_state_of, n_cirri_of
 from walker.rules import ENUMERATE_MAX_COMMANDS, NO_LEGAL_COMMAND, leg_bit
 from gait_search.domain import domain_committed_advance, domain_execute, domain_progress
@@ -57,7 +59,7 @@ def scratch_states(size: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def _score_range(states, parent_of, commands, lo, hi, prm, horizon, s, scores):
+def _score_range(states, parent_of, commands, lo, hi, prm, horizon, heading, s, scores):
     """:func:`score_children` of children ``lo .. hi - 1``, one after the other in scratch state ``s``."""
     certain = np.zeros(n_cirri_of(s.shape[0]))
     size = s.shape[0]
@@ -68,27 +70,30 @@ def _score_range(states, parent_of, commands, lo, hi, prm, horizon, s, scores):
         domain_execute(s, commands[j], certain, prm)
         x = domain_progress(s)  # read before the committed steps move s on
         scores[j] = x + domain_committed_advance(s, prm, horizon)
+        if heading > 0.0:  # long walks: what the heading reached leaves the steps far ahead
+            scores[j] += heading * math.cos(s[THETA])
 
 
 @njit(cache=True, parallel=True)
-def _score_chunks(states, parent_of, commands, count, prm, horizon, scratch, scores):
+def _score_chunks(states, parent_of, commands, count, prm, horizon, heading, scratch, scores):
     chunks = scratch.shape[0]
     per = (count + chunks - 1) // chunks
     for c in prange(chunks):
-        _score_range(states, parent_of, commands, c * per, min(count, (c + 1) * per), prm, horizon, scratch[c],
-                     scores)
+        _score_range(states, parent_of, commands, c * per, min(count, (c + 1) * per), prm, horizon, heading,
+                     scratch[c], scores)
 
 
 @njit(cache=True)
-def score_children(states, parent_of, commands, count, prm, horizon, scratch, scores):
+def score_children(states, parent_of, commands, count, prm, horizon, heading, scratch, scores):
     """``scores[j]``: x after ``commands[j]`` from ``states[parent_of[j]]`` plus the committed gain of
-    ``horizon`` more steps (the deterministic search model: zero draws). Each child is scored on
+    ``horizon`` more steps (the deterministic search model: zero draws), plus ``heading`` times the
+    cosine of the heading then (``heading > 0``: the beam on long walks). Each child is scored on
     its own, so the scores are the same on any number of threads; fewer than
     :data:`PARALLEL_MIN_CHILDREN` are scored on one (starting threads would cost more)."""
     if count < PARALLEL_MIN_CHILDREN:
-        _score_range(states, parent_of, commands, 0, count, prm, horizon, scratch[0], scores)
+        _score_range(states, parent_of, commands, 0, count, prm, horizon, heading, scratch[0], scores)
     else:
-        _score_chunks(states, parent_of, commands, count, prm, horizon, scratch, scores)
+        _score_chunks(states, parent_of, commands, count, prm, horizon, heading, scratch, scores)
 
 
 @njit(cache=True)
@@ -172,7 +177,7 @@ def sampled_commands_into(s, previous_command, min_attached, no_repeat, max_legs
             out[count] = leg_bit(n, i)
             count += 1
     parent_of = np.zeros(count, np.int64)
-    score_children(s.reshape((1, s.shape[0])), parent_of, out, count, prm, horizon, scratch, scores)
+    score_children(s.reshape((1, s.shape[0])), parent_of, out, count, prm, horizon, 0.0, scratch, scores)
     gains = scores[1:count] - scores[0]
     command = np.int64(0)
     for r in np.argsort(-gains, kind="mergesort"):

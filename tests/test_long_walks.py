@@ -179,6 +179,36 @@ def test_closed_loop_cmaes_replans_a_window_and_walks_the_whole_horizon(monkeypa
     assert_legal_and_replays(plan)
 
 
+@pytest.mark.parametrize("width", [1, 20], ids=["greedy", "beam"])
+def test_greedy_and_beam_hold_the_heading_on_long_walks(width):
+    """Past STRAIGHT_ON_AFTER steps from the end a child's score values its heading, so the lag-aware
+    greedy and the beam no longer drift into a turned cycle (without the term greedy walked 0.2119
+    per step over 2,000 steps, its heading at 0.45 rad, and 0.166 over 10,000)."""
+    from gait_search.beam import beam_search
+    from gait_search.domain import Problem
+
+    plan = beam_search(Problem.make(3000), width, seed=0)
+    assert plan.distance_x / 3000 >= 0.99 * 0.2183
+    assert abs(plan.trajectory.theta[-1]) < 0.3
+
+
+def test_the_heading_is_worth_nothing_within_the_last_steps():
+    """Walks of up to STRAIGHT_ON_AFTER steps (every 20- and 100-step result) are ranked by x alone."""
+    from gait_search.beam import STRAIGHT_ON_AFTER, heading_weight
+    from gait_search.domain import Problem
+
+    from walker.layout import CX
+
+    best = Problem.make(1).initial_state()
+    x0 = float(best[CX])
+    best[CX] += 5.0  # the best beam is 5 ahead of the start
+    for steps in (20, STRAIGHT_ON_AFTER, STRAIGHT_ON_AFTER + 1):
+        assert all(heading_weight(best, x0, 0, t, steps) == 0.0 for t in range(steps))
+    # further from the end: the steps beyond the window at the best beam's speed so far
+    assert heading_weight(best, x0, 0, 10, 1000) == pytest.approx((1000 - 11 - STRAIGHT_ON_AFTER) * 5.0 / 10)
+    assert heading_weight(best, x0, 10, 10, 1000) == 0.0  # no step walked yet: no speed to go on
+
+
 # -- pictures of long walks ----------------------------------------------------------------------------------
 
 def test_frame_windows_default_to_the_last_steps_of_a_long_walk_and_follow_python_slices():
