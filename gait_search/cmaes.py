@@ -70,13 +70,14 @@ def decode_batch(prefs, s0, previous_command, prm, min_attached, no_repeat, max_
     """
     pop, steps, n = prefs.shape
     s = np.empty_like(s0)
-    draws = np.empty(n)
+    draws, ranked = np.empty(n), np.empty((5, n + 1))  # (best_subset's scratch: none allocated per step)
     for p in range(pop):
         s[:] = s0
         prev = previous_command
         gain = 0.0
         for t in range(steps):
-            command = best_subset(gait_state_of(s), prefs[p, t], prev, min_attached, no_repeat, max_legs, allow_empty)
+            command = best_subset(gait_state_of(s), prefs[p, t], prev, min_attached, no_repeat, max_legs, allow_empty,
+                                  ranked)
             if command == NO_LEGAL_COMMAND:
                 commands[p, t:] = NO_LEGAL_COMMAND
                 gain -= DEAD_END_PENALTY * (steps - t)

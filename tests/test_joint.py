@@ -91,6 +91,51 @@ def test_best_subset_at_one_leg_is_the_legal_argmax():
             assert best == 1 << (n - 1 - max(legal, key=lambda i: keys[i]))
 
 
+def _sorted_best_subset(g, keys, previous, min_attached, no_repeat, max_legs, allow_empty):
+    """best_subset as it was written before ranking only the best K: every key sorted (numpy's stable
+    argsort of ``-key``, NaN last), prefix sums over the whole order. The oracle of the next test."""
+    n = len(keys)
+    allowed = rules.allowed_legs(n, previous, no_repeat)
+    release, attach = [], []
+    for i in range(n):
+        b = 1 << (n - 1 - i)
+        if allowed & b and keys[i] != -np.inf:
+            (attach if g & b else release).append((keys[i], b))
+    by_release = np.argsort(-np.array([k for k, _ in release] or [0.0]), kind="mergesort")[:len(release)]
+    by_attach = np.argsort(-np.array([k for k, _ in attach] or [0.0]), kind="mergesort")[:len(attach)]
+    attach_sum, positive = [0.0], 0
+    for j in by_attach:
+        attach_sum.append(attach_sum[-1] + attach[j][0])
+        positive += attach[j][0] > 0
+    attached, best, choice, release_sum = n - bin(g).count("1"), -np.inf, None, 0.0
+    for r in range(min(len(release), max_legs) + 1):
+        if r:
+            release_sum += release[by_release[r - 1]][0]
+        admitted = [a for a in range(min(len(attach), max_legs - r) + 1)
+                    if rules.sizes_legal(r, a, attached, min_attached, max_legs, allow_empty)]
+        if admitted:
+            a = min(max(positive, admitted[0]), admitted[-1])
+            if release_sum + attach_sum[a] > best:
+                best, choice = release_sum + attach_sum[a], (r, a)
+    if choice is None:
+        return rules.NO_LEGAL_COMMAND
+    return sum(release[j][1] for j in by_release[:choice[0]]) + sum(attach[j][1] for j in by_attach[:choice[1]])
+
+
+@settings(max_examples=400, deadline=None)
+@given(rule_cases(), st.lists(st.sampled_from([-1.0, -0.0, 0.0, 0.5, 1.0, 2.0, np.nan, -np.inf]) | st.floats(-2, 2),
+                              min_size=14, max_size=14), st.integers(1, 15))
+def test_best_subset_ranks_only_the_best_k_and_chooses_as_the_full_sort(case, keys, cap):
+    """Ranking the K best of each kind (one pass at one leg) gives the full sort's command, bit for
+    bit, with ties, signed zeros, NaN and forbidden (-inf) keys, at every cap and with scratch given."""
+    n, g, previous, min_attached, no_repeat, _, allow_empty = case
+    keys = np.array(keys[:n])
+    expected = _sorted_best_subset(g, keys, previous, min_attached, no_repeat, cap, allow_empty)
+    assert rules.best_subset(g, keys, previous, min_attached, no_repeat, cap, allow_empty) == expected
+    assert rules.best_subset(g, keys, previous, min_attached, no_repeat, cap, allow_empty,
+                             np.full((5, n + 1), np.nan)) == expected
+
+
 # -- the children and the uniform legal command ----------------------------------------------------
 
 @settings(max_examples=150, deadline=None)

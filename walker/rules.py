@@ -186,47 +186,45 @@ def binomial_table(n: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def best_subset(gait_state, keys, previous_command, min_attached, no_repeat, max_legs, allow_empty):
+def best_subset(gait_state, keys, previous_command, min_attached, no_repeat, max_legs, allow_empty, ranked=None):
     """The legal command with the largest sum of its legs' ``keys`` (``-inf``: a leg it may not
-    use), or ``NO_LEGAL_COMMAND``: exact for an additive score, in O(N log N + K^2) for any N.
+    use), or ``NO_LEGAL_COMMAND``: exact for an additive score, in O(N K) for any N and cap K.
 
     For a given count of releases ``r`` and attaches ``a`` the best command takes the ``r`` best
     releases and the ``a`` best attaches; :func:`sizes_legal` admits an interval of ``a`` for each
-    ``r`` (its conditions are linear in ``a``), and the prefix sums of the sorted attach keys are
+    ``r`` (its conditions are linear in ``a``), and the prefix sums of the ranked attach keys are
     concave, so each ``r`` is tried with the count of positive attach keys clipped to that interval.
+    Only the K best of each kind are ever used, so only they are ranked (:func:`_rank_into`: in
+    the order of a stable sort by descending key, NaN last); at one leg per step that is one pass
+    over the legs. ``ranked``: (5, N + 1) float64 scratch (allocated when not given), for callers
+    in inner loops.
     """
     n = keys.shape[0]
+    if ranked is None:
+        ranked = np.empty((5, n + 1))
+    limit = min(max_legs, n)
     allowed = allowed_legs(n, previous_command, no_repeat)
-    if max_legs == 1:  # the same choice without sorting or scratch: CMA-ES decodes every step this way
-        command = _best_one_leg(gait_state, keys, allowed, n, min_attached, allow_empty)
-        if command != _NEEDS_SORT:
-            return command
-    release_key, attach_key = np.empty(n), np.empty(n)
-    release_bit, attach_bit = np.empty(n, np.int64), np.empty(n, np.int64)
-    n_release, n_attach = 0, 0
+    n_release, n_attach, kept_release, kept_attach, positive_attaches = 0, 0, 0, 0, 0
     for i in range(n):
         b = leg_bit(n, i)
         if not allowed & b or keys[i] == -np.inf:
             continue
         if gait_state & b:  # a moving leg: the command attaches it
-            attach_key[n_attach], attach_bit[n_attach] = keys[i], b
+            kept_attach = _rank_into(ranked, _ATTACHES, kept_attach, limit, keys[i], i)
+            positive_attaches += keys[i] > 0
             n_attach += 1
         else:
-            release_key[n_release], release_bit[n_release] = keys[i], b
+            kept_release = _rank_into(ranked, _RELEASES, kept_release, limit, keys[i], i)
             n_release += 1
-    by_release = np.argsort(-release_key[:n_release], kind="mergesort")
-    by_attach = np.argsort(-attach_key[:n_attach], kind="mergesort")
-    attach_sum = np.zeros(n_attach + 1)
-    positive_attaches = 0
-    for j in range(n_attach):
-        attach_sum[j + 1] = attach_sum[j] + attach_key[by_attach[j]]
-        positive_attaches += attach_key[by_attach[j]] > 0
+    ranked[_ATTACH_SUM, 0] = 0.0  # prefix sums of the ranked attach keys
+    for j in range(kept_attach):
+        ranked[_ATTACH_SUM, j + 1] = ranked[_ATTACH_SUM, j] + ranked[_ATTACHES, j]
     attached = n - popcount(gait_state)
     best, best_r, best_a = -np.inf, -1, -1
     release_sum = 0.0
     for r in range(min(n_release, max_legs) + 1):
         if r > 0:
-            release_sum += release_key[by_release[r - 1]]
+            release_sum += ranked[_RELEASES, r - 1]
         lo, hi = -1, -1  # the interval of attach counts the rules admit with r releases
         for a in range(min(n_attach, max_legs - r) + 1):
             if sizes_legal(r, a, attached, min_attached, max_legs, allow_empty):
@@ -236,50 +234,36 @@ def best_subset(gait_state, keys, previous_command, min_attached, no_repeat, max
         if lo < 0:
             continue
         a = min(max(positive_attaches, lo), hi)
-        if release_sum + attach_sum[a] > best:
-            best, best_r, best_a = release_sum + attach_sum[a], r, a
+        if release_sum + ranked[_ATTACH_SUM, a] > best:
+            best, best_r, best_a = release_sum + ranked[_ATTACH_SUM, a], r, a
     if best_r < 0:
         return NO_LEGAL_COMMAND
     command = np.int64(0)
     for j in range(best_r):
-        command |= release_bit[by_release[j]]
+        command |= leg_bit(n, int(ranked[_RELEASES + 1, j]))
     for j in range(best_a):
-        command |= attach_bit[by_attach[j]]
+        command |= leg_bit(n, int(ranked[_ATTACHES + 1, j]))
     return command
 
 
-_NEEDS_SORT = -2  # _best_one_leg met a NaN key: the general path orders it as the sort does
+_RELEASES, _ATTACHES, _ATTACH_SUM = 0, 2, 4  # best_subset's scratch rows: keys (the row after: their legs), sums
 
 
 @njit(cache=True, inline="always")
-def _best_one_leg(gait_state, keys, allowed, n, min_attached, allow_empty):
-    """:func:`best_subset` at ``max_legs = 1``, step for step: the best attach (the first of equal
-    keys, as the stable sort has it) or the empty command when no attach key is positive, against
-    the best release, which must beat it strictly."""
-    attach_key, attach_bit, release_key, release_bit = -np.inf, np.int64(-1), -np.inf, np.int64(-1)
-    for i in range(n):
-        b = leg_bit(n, i)
-        k = keys[i]
-        if not allowed & b or k == -np.inf:
-            continue
-        if k != k:
-            return _NEEDS_SORT
-        if gait_state & b:
-            if attach_bit < 0 or k > attach_key:
-                attach_key, attach_bit = k, b
-        elif release_bit < 0 or k > release_key:
-            release_key, release_bit = k, b
-    attached = n - popcount(gait_state)
-    best, command = -np.inf, np.int64(NO_LEGAL_COMMAND)
-    empty_ok = sizes_legal(0, 0, attached, min_attached, 1, allow_empty)
-    attach_ok = attach_bit >= 0 and sizes_legal(0, 1, attached, min_attached, 1, allow_empty)
-    if attach_ok and (attach_key > 0 or not empty_ok):
-        best, command = 0.0 + attach_key, attach_bit
-    elif empty_ok:
-        best, command = 0.0, np.int64(0)
-    if release_bit >= 0 and sizes_legal(1, 0, attached, min_attached, 1, allow_empty) and release_key > best:
-        command = release_bit
-    return command
+def _rank_into(ranked, row, count, limit, k, i):
+    """Insert leg ``i`` of key ``k`` into the ``count`` ranked entries of ``ranked[row]`` (their legs in
+    the row after; descending, ties and NaNs in leg order, NaN after every number: a stable sort of
+    ``-key``), keeping at most ``limit``; returns the new count. Legs arrive in leg order, so ``i``
+    goes after its equals."""
+    pos = count
+    while pos > 0 and (ranked[row, pos - 1] < k or (ranked[row, pos - 1] != ranked[row, pos - 1] and k == k)):
+        pos -= 1  # the entry before is strictly worse than k: k goes in front of it
+    if pos >= limit:
+        return count
+    for j in range(min(count, limit - 1), pos, -1):
+        ranked[row, j], ranked[row + 1, j] = ranked[row, j - 1], ranked[row + 1, j - 1]
+    ranked[row, pos], ranked[row + 1, pos] = k, i
+    return min(count + 1, limit)
 
 
 @njit(cache=True, inline="always")
