@@ -6,7 +6,7 @@
 Every figure comes from a real ``walker`` command run as a child process (``python -c "from
 gait_search.cli import main ..."``, this checkout's code), kernels already in the cache (one warm-up
 run first, not counted): its ``search_seconds`` from ``result.json``, the whole command's wall time
-and its peak resident memory (the child's ``ru_maxrss``, from ``os.wait4``).
+and its peak resident memory (the child's own VmHWM, which it writes as it exits).
 
 * ``mcts``: ``walker mcts --steps T --no-animation`` at each size: search per step and its ratio to
   the smallest size's (the goal: within 1.5x at every size), the distance per step (the best
@@ -40,22 +40,30 @@ ROOT = Path(__file__).resolve().parent.parent
 BEST_CYCLE_SPEED = 0.2183  # the best one-leg cycle's steady speed (docs/pages/results.md, gait analysis)
 
 
+# the child reports its own peak (VmHWM): wait4's ru_maxrss would also count the image of the forking parent,
+# which Linux carries across exec
+CHILD = ("import atexit, sys\n"
+         "def peak():\n"
+         "    kb = next(l for l in open('/proc/self/status') if l.startswith('VmHWM')).split()[1]\n"
+         "    open(sys.argv[1], 'w').write(kb)\n"
+         "atexit.register(peak)\n"
+         "from gait_search.cli import main\n"
+         "sys.exit(main(sys.argv[2:]))")
+
+
 def walker(args: list[str], out: Path) -> dict:
     """Run ``walker ARGS --out OUT`` as a child; its result.json, wall time and peak memory."""
-    code = "import sys; from gait_search.cli import main; sys.exit(main(sys.argv[1:]))"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    peak_file = out.parent / f".{out.name}.peak_kb"
     started = time.perf_counter()
-    child = subprocess.Popen([sys.executable, "-c", code, *args, "--out", str(out), "--overwrite"], env=env,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _, status, usage = os.wait4(child.pid, 0)
+    child = subprocess.run([sys.executable, "-c", CHILD, str(peak_file), *args, "--out", str(out), "--overwrite"],
+                           env=env, capture_output=True, text=True)
     wall = time.perf_counter() - started
-    stdout, stderr = child.stdout.read(), child.stderr.read()
-    child.returncode = os.waitstatus_to_exitcode(status)
     if child.returncode != 0:
-        raise SystemExit(f"walker {' '.join(args)} failed ({child.returncode}): {stderr.strip()[-500:]}")
+        raise SystemExit(f"walker {' '.join(args)} failed ({child.returncode}): {child.stderr.strip()[-500:]}")
     result = json.loads((out / "result.json").read_text())
-    peak = usage.ru_maxrss * (1 if sys.platform == "darwin" else 1024)  # bytes
-    return {"result": result, "wall": wall, "peak": peak, "stdout": stdout.strip(), "stderr": stderr.strip()}
+    peak = int(peak_file.read_text()) * 1024  # bytes
+    return {"result": result, "wall": wall, "peak": peak, "stdout": child.stdout.strip(), "stderr": child.stderr.strip()}
 
 
 def line(cells, widths) -> str:

@@ -10,7 +10,9 @@ to the horizon), i.e. by the exact position ``LAG`` steps ahead; at the horizon 
 ``x(T)`` itself, the objective. Ties are broken at random from the seed (a random permutation of
 all children, then a stable sort: the plan does not depend on the thread count), or with
 ``random_ties=False`` by the first child in the order above (parent first, then the lowest legs,
-like Python's ``max``).
+like Python's ``max``). More than :data:`STRAIGHT_ON_AFTER` steps from the end a child's score also
+values its heading (:func:`heading_weight`): over thousands of steps a cycle that turns the cell a
+little walks in a circle, which the position two steps ahead cannot show.
 
 When commands may fail (``p_switch < 1``) both run closed loop: they plan as if every command
 succeeds, execute with the world's toggle draws, and re-plan from the real state whenever an
