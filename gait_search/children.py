@@ -153,12 +153,20 @@ def draw_legal_command(gait_state, n, previous_command, min_attached, no_repeat,
 
 
 @njit(cache=True)
-def random_legal_command(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom, rng):
+def random_legal_command(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom, rng,
+                         listed=None):
     """A command drawn uniformly from the legal set (:func:`draw_legal_command`), or
-    ``NO_LEGAL_COMMAND`` (nothing drawn) when none is legal."""
+    ``NO_LEGAL_COMMAND`` (nothing drawn) when none is legal. With ``listed`` (int64 scratch) a legal
+    set that fits is listed and indexed at the same rank instead of unranked (the same command for
+    the same uniform, in N tests at one leg per step)."""
     total = rules.legal_count(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom)
     if total == 0.0:
         return np.int64(NO_LEGAL_COMMAND)
+    if listed is not None and total <= listed.shape[0]:
+        target = min(np.floor(uniform(rng) * total), total - 1.0)
+        rules.legal_commands_into(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty,
+                                  listed)
+        return listed[int(target)]
     return draw_legal_command(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, total,
                               binom, rng)
 

@@ -27,6 +27,8 @@ from gait_search.domain import NO_LEGAL_COMMAND, Problem, domain_execute, domain
 from gait_search.plan import Plan, execute, warm_up
 from gait_search.rng import make_rng
 
+LISTED_COMMANDS = 64  # legal sets up to this size are drawn from a list (random_legal_command)
+
 
 @njit(cache=True)
 def random_kernel(s, prm, steps, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom, rng,
@@ -39,10 +41,11 @@ def random_kernel(s, prm, steps, previous_command, min_attached, no_repeat, max_
     """
     n = domain_n_legs(s)
     commands = np.empty(steps, np.int64)
+    listed = np.empty(LISTED_COMMANDS, np.int64)  # small legal sets are listed, not unranked
     prev, used = np.int64(previous_command), 0
     for t in range(steps):
         command = random_legal_command(gait_state_of(s), n, prev, min_attached, no_repeat, max_legs, allow_empty,
-                                       binom, rng)
+                                       binom, rng, listed)
         if command == NO_LEGAL_COMMAND:
             return commands[:t]
         commands[t] = command

@@ -145,6 +145,15 @@ def test_a_uniform_legal_command_is_the_enumeration_at_one_uniform(case, seed):
     binom, out = rules.binomial_table(n), np.empty(1 << n, np.int64)
     count = rules.legal_commands_into(g, n, previous, *args, out)
     drawn = children.random_legal_command(g, n, previous, *args, binom, make_rng(seed))
+    # listing a small legal set and indexing it at the same rank draws the same command; a list too
+    # short for the set falls back to unranking
+    after_one_draw = make_rng(seed)
+    if count:
+        uniform(after_one_draw)
+    for room in (1, 64, 1 << n):
+        rng = make_rng(seed)
+        assert children.random_legal_command(g, n, previous, *args, binom, rng, np.empty(room, np.int64)) == drawn
+        assert rng[0] == after_one_draw[0]  # one uniform (none when nothing is legal), as unranking draws
     if count == 0:
         assert drawn == rules.NO_LEGAL_COMMAND
     else:
