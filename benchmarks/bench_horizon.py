@@ -40,8 +40,8 @@ ROOT = Path(__file__).resolve().parent.parent
 BEST_CYCLE_SPEED = 0.2183  # the best one-leg cycle's steady speed (docs/pages/results.md, gait analysis)
 
 
-# the child reports its own peak (VmHWM): wait4's ru_maxrss would also count the image of the forking parent,
-# which Linux carries across exec
+# walker as a child that reports its own peak (VmHWM; the long-walk memory test runs it too): wait4's ru_maxrss
+# would also count the image of the forking parent, which Linux carries across exec
 CHILD = ("import atexit, sys\n"
          "def peak():\n"
          "    kb = next(l for l in open('/proc/self/status') if l.startswith('VmHWM')).split()[1]\n"

@@ -292,17 +292,10 @@ def test_figures_draw_the_window_they_are_given(tmp_path):
 
 @pytest.mark.slow
 def test_a_long_greedy_walk_with_its_pictures_stays_small_in_memory(tmp_path):
+    from benchmarks.bench_horizon import CHILD  # walker, reporting its own peak (VmHWM) as it exits
+
     out, peak = tmp_path / "g", tmp_path / "peak_kb"
-    # the child's own peak (VmHWM of its address space): a wait4/getrusage maxrss would also count the
-    # image of the forking test process, which Linux carries across exec
-    code = ("import atexit, sys\n"
-            "def peak():\n"
-            "    kb = next(l for l in open('/proc/self/status') if l.startswith('VmHWM')).split()[1]\n"
-            "    open(sys.argv[1], 'w').write(kb)\n"
-            "atexit.register(peak)\n"
-            "from gait_search.cli import main\n"
-            "sys.exit(main(sys.argv[2:]))")
-    child = subprocess.run([sys.executable, "-c", code, str(peak), "greedy", "--steps", "20000", "--out", str(out)],
+    child = subprocess.run([sys.executable, "-c", CHILD, str(peak), "greedy", "--steps", "20000", "--out", str(out)],
                            cwd=ROOT, capture_output=True, text=True)
     assert child.returncode == 0, child.stderr
     assert int(peak.read_text()) * 1024 < 2**30  # bytes; a GIF of every frame would need ~6 GB
