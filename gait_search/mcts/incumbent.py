@@ -232,12 +232,14 @@ class IncumbentArrays(NamedTuple):
     value: np.ndarray  # (1,) float64 its value over the window (``-inf``: it ran out of legal commands)
 
 
-def incumbent_arrays(steps: int, state_size: int) -> IncumbentArrays:
-    """Arrays for an incumbent of a ``steps``-command walk (no plan yet)."""
+def incumbent_arrays(steps: int, state_size: int, played: np.ndarray | None = None) -> IncumbentArrays:
+    """Arrays for an incumbent of a ``steps``-command walk (no plan yet), counting its work in
+    ``played`` (a fresh counter by default)."""
     rows = COMPLETION_WINDOW + 1
     return IncumbentArrays(np.full(steps, UNPLANNED, np.int64), np.empty((rows, state_size)), np.empty(rows),
                            np.empty(steps, np.int64), np.empty(steps, np.int64), np.empty((rows, state_size)),
-                           np.empty(rows), np.zeros(1, np.int64), np.zeros(6, np.int64), np.full(1, -np.inf))
+                           np.empty(rows), np.zeros(1, np.int64) if played is None else played,
+                           np.zeros(6, np.int64), np.full(1, -np.inf))
 
 
 @njit(cache=True, inline="always")
@@ -315,14 +317,13 @@ class Incumbent:
         # its own random stream (greedy ties): the tree's draws stay those of the search without it
         self.candidates, self.cfg, self.scratch, self.rng = candidates, cfg, scratch, rng
         self.model = problem.reliable_kernel_params()
-        best = None
+        played, best = np.zeros(1, np.int64), None  # (one work counter for both first plans)
         for settings in (cfg,) if one_leg is None else (cfg, one_leg):
-            arrays = incumbent_arrays(problem.steps, state.shape[0])
+            arrays = incumbent_arrays(problem.steps, state.shape[0], played)
             arrays.value[0] = complete_plan(state, 0, problem.previous_command, arrays.plan, 0, self.model, settings,
-                                            self.rng, scratch, arrays.states, arrays.gains,
-                                            arrays.played if best is None else best.played)
+                                            self.rng, scratch, arrays.states, arrays.gains, played)
             if best is None or arrays.value[0] > best.value[0]:
-                best = arrays if best is None else arrays._replace(played=best.played)
+                best = arrays
         self.arrays = best
         best.meta[END] = window_end(0, cfg.horizon)  # the window planned: [START, END)
         best.meta[PREVIOUS] = problem.previous_command
