@@ -76,7 +76,8 @@ def _best_first(scores, perm, width):
     scores in position order: the first ``width`` of a stable sort of ``scores[perm]`` by descending
     score. A pool of the best (at most 2 ``width``) is kept while the children are read once, so
     millions of children cost one pass, not a sort or a copy of them all."""
-    m, full, threshold = 0, False, -np.inf
+    # (counters start as int64, not a literal 0: numba compiles a callee once more for each literal argument)
+    m, full, threshold = np.int64(0), False, -np.inf
     pool_score, pool_pos = np.empty(2 * width + 1), np.empty(2 * width + 1, np.int64)
     for i in range(scores.shape[0]):
         v = scores[perm[i]]
@@ -101,7 +102,7 @@ def _beam_step(states, prev, n_beams, horizon, heading, random_ties, prm, min_at
     too short. ``parent_out`` and ``command_out`` (W,) record where each survivor came from."""
     width = states.shape[0]
     most = child_cmd.shape[0]  # the most children of one state
-    nc = 0
+    nc = np.int64(0)
     for b in range(n_beams):
         cand_cmd = _grown(cand_cmd, nc + most)  # the children are listed in place
         count = children_into(states[b], prev[b], min_attached, no_repeat, max_legs, allow_empty, n_random, binom,

@@ -291,6 +291,7 @@ def _run_on_cluster(client, tasks: list[tuple], on_done) -> bool:
     each handed over once), a scheduler unreachable for :data:`SCHEDULER_LOST_S` stops the run
     (:class:`CellsLost`), having handed over every cell that finished."""
     import time
+    from concurrent.futures import CancelledError
 
     from distributed import wait
 
@@ -308,6 +309,9 @@ def _run_on_cluster(client, tasks: list[tuple], on_done) -> bool:
                     done, _ = wait(list(pending), timeout=POLL_S, return_when="FIRST_COMPLETED")
             except TimeoutError:
                 done = set()
+            except CancelledError:  # Dask cancels every future when the client loses its scheduler
+                raise CellsLost(f"the Dask scheduler {address} stopped answering (the client lost its connection)") \
+                    from None
             for fut in sorted(done, key=lambda f: pending[f][0]):  # a fixed order within one wake-up
                 if fut.status == "error":
                     fut.result()  # the planner's own error: raised here

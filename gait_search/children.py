@@ -91,7 +91,7 @@ def score_children(states, parent_of, commands, count, prm, horizon, heading, sc
     its own, so the scores are the same on any number of threads; fewer than
     :data:`PARALLEL_MIN_CHILDREN` are scored on one (starting threads would cost more)."""
     if count < PARALLEL_MIN_CHILDREN:
-        _score_range(states, parent_of, commands, 0, count, prm, horizon, heading, scratch[0], scores)
+        _score_range(states, parent_of, commands, np.int64(0), count, prm, horizon, heading, scratch[0], scores)
     else:
         _score_chunks(states, parent_of, commands, count, prm, horizon, heading, scratch, scores)
 
@@ -120,9 +120,11 @@ def draw_legal_command(gait_state, n, previous_command, min_attached, no_repeat,
     attached = n - rules.popcount(gait_state)
     n_release, n_attach = rules.popcount(allowed & ~gait_state), rules.popcount(allowed & gait_state)
     target = min(np.floor(uniform(rng) * total), total - 1.0)
-    size = 0
+    # (int64 zeros, not literals: numba would compile _completions once per literal it is first typed with)
+    size, zero = np.int64(0), np.int64(0)
     while True:  # the block of commands of ``size`` legs that holds the target
-        block = _completions(n_release, n_attach, size, 0, 0, attached, binom, min_attached, max_legs, allow_empty)
+        block = _completions(n_release, n_attach, size, zero, zero, attached, binom, min_attached, max_legs,
+                             allow_empty)
         if target < block or size == min(max_legs, n_release + n_attach):
             break
         target -= block
@@ -179,7 +181,7 @@ def sampled_commands_into(s, previous_command, min_attached, no_repeat, max_legs
     n = n_cirri_of(s.shape[0])
     g = gait_state_of(s)
     out[0] = 0  # the empty command: the reference of the one-leg gains (kept only when legal)
-    count = 1
+    count = np.int64(1)
     for i in range(n):
         if rules.command_legal(g, n, leg_bit(n, i), previous_command, min_attached, no_repeat, max_legs, allow_empty):
             out[count] = leg_bit(n, i)

@@ -26,7 +26,6 @@ from walker.rules import NO_LEGAL_COMMAND  # noqa: F401  (re-exported: "no legal
 from gait_search.rng import uniform
 
 NO_COMMAND = 0  # the empty command, and the previous command at the start of a walk
-NO_FAILED_TOGGLES = np.zeros(64)  # the toggle uniforms of a reliable step (0 < p_switch: all succeed), any N <= 63
 
 
 @njit(cache=True, inline="always")
@@ -40,11 +39,12 @@ def domain_execute(s, command, draws, prm):
 def domain_step(s, command, prm, rng, draws):
     """:func:`domain_execute` inside a search: failed toggles are drawn from the planner's ``rng``
     (:func:`walker.rules.toggle_draw_count` uniforms, only when ``p_switch < 1``) into the scratch
-    ``draws`` ((N,) float64)."""
-    if prm[PRM_P_SWITCH] >= 1.0:  # every toggle succeeds: no draws to write (the searches' hottest call)
-        return physics.step_command_inplace(s, command, NO_FAILED_TOGGLES, prm)
+    ``draws`` ((N,) float64). With ``p_switch >= 1`` (the searches' hottest call) nothing is drawn:
+    the step's entries are zeroed (a chance node may have left a failed toggle's mark there), so
+    every toggle succeeds."""
+    reliable = prm[PRM_P_SWITCH] >= 1.0
     for j in range(rules.toggle_draw_count(command)):
-        draws[j] = uniform(rng)
+        draws[j] = 0.0 if reliable else uniform(rng)
     return physics.step_command_inplace(s, command, draws, prm)
 
 

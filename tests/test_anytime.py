@@ -262,7 +262,7 @@ def _expectation(values, command, n, p):
 
 
 def test_chance_node_values_are_exact_expectations_over_the_toggle_outcome():
-    from gait_search.mcts.search import choose
+    from gait_search.mcts.search import choose, general_loop
 
     p, horizon = 0.7, 6
     problem = Problem.make(horizon, params=WalkerParams(p_switch=p))
@@ -275,7 +275,7 @@ def test_chance_node_values_are_exact_expectations_over_the_toggle_outcome():
         luckier[command] = max(values.values())
         assert tree.next_outcome[child_of(search.tree, 0, command)] >= 0  # both outcomes were expanded
     assert tree.best_return[0] == pytest.approx(max(expected.values()), abs=1e-12)
-    assert choose(tree, 0, 0, cfg, make_rng(0)) == max(expected, key=expected.get)
+    assert choose(tree, 0, 0, cfg, general_loop(cfg), make_rng(0)) == max(expected, key=expected.get)
     # a max backup over sampled outcomes would value a command by its luckier outcome: not the same here
     assert all(luckier[k] > expected[k] + 1e-9 for k in expected)
 

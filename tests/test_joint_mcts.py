@@ -23,7 +23,7 @@ from gait_search.domain import NO_LEGAL_COMMAND, Problem
 from gait_search.mcts import mcts_plan
 from gait_search.mcts.driver import SearchTree, scratch_for, settings_for, value_args
 from gait_search.mcts.proposal import P_FLOOR, PW_ALPHA, PW_K, TEMPERATURE, Z_MAX, marginals_into, sample_command
-from gait_search.mcts.search import simulate
+from gait_search.mcts.search import general_loop, simulate
 from gait_search.mcts.tree import ENUMERATE_MAX_CHILDREN, NOT_OPENED, UNEXPANDED, child_of, reroot
 from gait_search.mcts.walk import finish_step
 from gait_search.rng import make_rng
@@ -214,7 +214,7 @@ def test_the_real_command_is_rerooted_only_when_the_search_expanded_it():
     commands, visits = np.zeros(steps, np.int64), np.zeros(steps, np.int64)
     command, n_nodes, swapped, used = finish_step(search.tree, search.spare, search.queue, search.n_nodes, untried[0],
                                                   state, 0, np.zeros(14), 0, problem.kernel_params(), 0, True, cfg,
-                                                  make_rng(0), commands, visits)
+                                                  general_loop(cfg), make_rng(0), commands, visits)
     assert (command, n_nodes, swapped, used) == (untried[0], 1, False, 1) and commands[0] == untried[0]
     assert np.array_equal(search.tree.states[0], state) and search.tree.step[0] == 1
     assert search.tree.action[0] == untried[0] and search.tree.n_legal[0] == NOT_OPENED

@@ -19,6 +19,7 @@ from gait_search.configs import GreedyConfig
 from gait_search.domain import Problem, domain_execute
 from gait_search.mcts import MCTSConfig, mcts_plan
 from gait_search.mcts.driver import scratch_for, settings_for, value_args
+from gait_search.mcts.search import general_loop
 from gait_search.mcts.tree import child_of, reroot
 from gait_search.reference import BEST_KNOWN
 from gait_search.rng import make_rng
@@ -196,7 +197,8 @@ def _settings(**config):
 
 def _choose(tree: M.Tree, final_mode: int, rng) -> int:
     """The root's command by ``final_mode`` (gamma 1)."""
-    return int(M.choose(tree, 0, final_mode, _settings(), rng))
+    cfg = _settings()
+    return int(M.choose(tree, 0, final_mode, cfg, general_loop(cfg), rng))
 
 
 @pytest.mark.parametrize("final_mode", [M.FINAL_VISITS, M.FINAL_VALUE, M.FINAL_BEST])
@@ -254,7 +256,8 @@ def _subtree(tree: M.Tree, root):
 
 def test_reusing_the_subtree_keeps_exactly_the_statistics_of_a_search_from_that_snapshot():
     problem, search = _searched_tree()
-    command = int(M.choose(search.tree, 0, M.FINAL_BEST, settings_for(problem, MCTSConfig()), make_rng(0)))
+    cfg = settings_for(problem, MCTSConfig())
+    command = int(M.choose(search.tree, 0, M.FINAL_BEST, cfg, general_loop(cfg), make_rng(0)))
     child = int(child_of(search.tree, 0, command))
     before = _subtree(search.tree, child)
     search.n_nodes = int(reroot(search.tree, child, search.spare, search.queue))
@@ -397,3 +400,19 @@ def test_result_files_are_ordinary_files_not_owner_only(tmp_path, capsys):
         os.umask(mask)
     for name in ("result.json", "sequence.txt", "coordinates.csv", "trajectory.png"):
         assert (tmp_path / "r" / name).stat().st_mode & 0o777 == 0o644, name
+
+
+def test_a_reliable_search_step_succeeds_whatever_its_scratch_held():
+    """``domain_step`` with ``p_switch = 1`` draws nothing, yet a chance node may have left a failed
+    toggle's mark (a uniform >= 1) in the shared scratch: every commanded toggle must still succeed,
+    as ``domain_execute`` with zero draws does (this once broke ``--chance`` one-leg results)."""
+    from gait_search.domain import domain_step
+    from walker.physics import gait_state_of
+
+    problem = Problem.make(5, params=WalkerParams(p_switch=0.8))
+    n, prm, rng = problem.n_cirri, problem.reliable_kernel_params(), make_rng(0)
+    for command in [leg_bit(i + 1, n) for i in range(n)] + [0b10101010101010, (1 << n) - 1]:
+        marked, clean = problem.initial_state(), problem.initial_state()
+        gain = domain_step(marked, np.int64(command), prm, rng, np.full(n, 1.0))  # every entry a failure mark
+        assert gain == domain_execute(clean, np.int64(command), np.zeros(n), prm)
+        assert np.array_equal(marked, clean) and gait_state_of(marked) == command  # all toggled, from all attached

@@ -30,6 +30,16 @@ and keep its root. Each run refreshes its folder's time; when a new digest folde
 folders beyond the newest :data:`KEEP` that have not been used for :data:`IDLE_SECONDS` are removed
 (a run still using an older folder is left alone). To clear the cache, remove the root folder.
 
+Compile time (a cold cache) follows from two habits of numba that the kernels work around:
+
+* a kernel called with a literal argument (``0``, ``True``, a module constant) is compiled once
+  for the literal and once more for the variable type the argument settles to, so kernels pass
+  ``np.int64(0)`` or a run-time flag instead (``walker mcts`` once compiled ``step_command_inplace``
+  four times: a literal 0 and a read-only global row of zeros), and take no global arrays;
+* numba drops a branch on ``arg is None`` before it types it, so a variant of a kernel that a run
+  does not need is kept out of its compile by a ``None`` argument (the MCTS simulation loop's
+  sampled children and chance nodes: :func:`gait_search.mcts.search.general_loop`).
+
 >>> from walker import kernel_cache
 >>> kernel_cache.cache_dir().name == "walker-" + kernel_cache.source_digest()
 True
@@ -206,7 +216,7 @@ def is_warm() -> bool:
 # -- saying that the first run compiles --------------------------------------------------------------
 
 COMPILE_SECONDS_FILE = "compile_seconds.txt"  # in a digest folder: how long the runs that filled it compiled
-DEFAULT_COMPILE_SECONDS = 30  # the estimate before any run on this machine measured one
+DEFAULT_COMPILE_SECONDS = 90  # the estimate before any run on this machine measured one (walker mcts: 70-100 s)
 _notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "hooked": False}
 
 

@@ -67,12 +67,11 @@ def evaluate(tree, node, prm, limit, cfg, rng, sc, net, inv_len, rim):
     t = tree.step[node]
     s = tree.states[node]
     mode = cfg.leaf_mode
-    if mode == LEAF_ROLLOUT:
-        return playout_value(s, prm, t, min(t + cfg.rollout_depth, cfg.horizon), tree.action[node], False, cfg, rng,
-                             sc)
-    if mode == LEAF_GREEDY:
-        return playout_value(s, prm, t, min(limit + cfg.rollout_depth, cfg.horizon), tree.action[node], True, cfg,
-                             rng, sc)
+    if mode == LEAF_ROLLOUT or mode == LEAF_GREEDY:
+        # (one call site, the flag a run-time bool: a literal True/False would compile playout_value twice)
+        greedy = mode == LEAF_GREEDY
+        stop = min((limit if greedy else t) + cfg.rollout_depth, cfg.horizon)
+        return playout_value(s, prm, t, stop, tree.action[node], greedy, cfg, rng, sc)
     if mode == LEAF_LEARNED:
         return learned_leaf(s, tree.action[node], cfg.horizon - t, prm, inv_len, rim, net, sc.obs, sc.features,
                             sc.hidden1, sc.hidden2)

@@ -51,7 +51,8 @@ def marginals_into(s, prm, t, horizon, previous_command, no_repeat, out, rng, tr
     """``out[i]``: the lagged score of toggling leg i alone minus that of the empty command
     (``-inf`` for a leg the no-repeat rule forbids)."""
     n = out.shape[0]
-    base = lagged_score(s, NO_COMMAND, prm, t, horizon, rng, trial, draws)
+    # (np.int64: a literal 0 would give lagged_score's callees a second, literal compile)
+    base = lagged_score(s, np.int64(NO_COMMAND), prm, t, horizon, rng, trial, draws)
     for i in range(n):
         if no_repeat and previous_command & leg_bit(n, i):
             out[i] = -np.inf

@@ -279,13 +279,15 @@ def backup_arrays(visits, value_sum, best_return, reward, parent, node, root, va
 
 
 def simulate(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim):
-    """Run up to ``n_sims`` simulations from ``root``; returns the new node count.
+    """Run up to ``n_sims`` simulations from ``root`` (fewer when the tree fills up: one node each);
+    returns the new node count. The driver's entry: the tuples travel as fields (:func:`_simulate_fields`)."""
+    return _simulate_fields(n_nodes, root, n_sims, prm, rng, inv_len, rim, general_loop(cfg), *tree, *cfg, *sc, *net)
 
-    Stops early when the tree is full (a simulation adds at most one node). A problem whose every
-    node lists its children and has no chance nodes (one leg per step) runs :func:`simulate_listed`.
-    The driver's entry: the tuples travel as their fields (:func:`_simulate_fields`).
-    """
-    return _simulate_fields(n_nodes, root, n_sims, prm, rng, inv_len, rim, *tree, *cfg, *sc, *net)
+
+def general_loop(cfg: Settings):
+    """The kernels' ``general``: ``None`` when every node lists its children and there are no chance nodes
+    (:func:`simulate_listed` serves), else ``True``; numba compiles no branch that an ``is None`` rules out."""
+    return None if cfg.list_all and cfg.p_chance <= 0.0 else True
 
 
 # where each tuple's fields end in :func:`_simulate_fields`' ``fields`` (globals: numba slices tuples by constants)
@@ -295,20 +297,20 @@ _SCRATCH_END = _SETTINGS_END + len(Scratch._fields)
 
 
 @njit(cache=True)
-def _simulate_fields(n_nodes, root, n_sims, prm, rng, inv_len, rim, *fields):
+def _simulate_fields(n_nodes, root, n_sims, prm, rng, inv_len, rim, general, *fields):
     """:func:`simulate_tuples` given the tuples field by field: numba types a tuple argument in Python
     (~9 us a call for these 50 fields; a one-leg step's whole search is ~100 us), bare arrays in C."""
     tree = Tree(*fields[:_TREE_END])
     cfg = Settings(*fields[_TREE_END:_SETTINGS_END])
     sc = Scratch(*fields[_SETTINGS_END:_SCRATCH_END])
     net = fields[_SCRATCH_END:]
-    return simulate_tuples(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim)
+    return simulate_tuples(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim, general)
 
 
 @njit(cache=True)
-def simulate_tuples(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim):
-    """:func:`simulate` (the kernel, for callers in numba)."""
-    if cfg.list_all and cfg.p_chance <= 0.0:
+def simulate_tuples(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim, general):
+    """:func:`simulate` (the kernel, for callers in numba); ``general``: :func:`general_loop` of ``cfg``."""
+    if general is None:  # (the general loop below is then not compiled: see general_loop)
         return simulate_listed(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim)
     capacity = tree.parent.shape[0]
     limit = min(tree.step[root] + cfg.depth, cfg.horizon)
@@ -368,10 +370,11 @@ def simulate_listed(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len
 
 
 @njit(cache=True)
-def choose(tree, root, final_mode, cfg, rng):
+def choose(tree, root, final_mode, cfg, general, rng):
     """The root's command by the final mode (``FINAL_*``), ties at random; ``NO_LEGAL_COMMAND`` if
-    none was visited. With chance nodes: the best expected value (UCB1 without exploration)."""
-    if cfg.p_chance > 0.0:
+    none was visited. With chance nodes: the best expected value (UCB1 without exploration).
+    ``general``: :func:`general_loop` of ``cfg`` (``None``: the chance branch is not compiled)."""
+    if general is not None and cfg.p_chance > 0.0:
         if tree.visits[root] == 0 or tree.n_legal[root] <= 0:
             return NO_LEGAL_COMMAND
         c = ucb_child(tree, root, 0.0, cfg, rng, np.empty(tree.children.shape[1]))

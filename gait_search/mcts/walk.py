@@ -31,8 +31,8 @@ WALKED, NEEDS_ROOM, NEEDS_DRAWS, NO_COMMAND_LEFT = range(4)
 
 
 @njit(cache=True)
-def finish_step(tree, spare, queue, n_nodes, command, state, t, world, used, prm, final_mode, reuse, cfg, rng,
-                commands, root_visits):
+def finish_step(tree, spare, queue, n_nodes, command, state, t, world, used, prm, final_mode, reuse, cfg, general,
+                rng, commands, root_visits):
     """End real step ``t``: ``command`` (or the root's choice by ``final_mode`` when it is
     ``NO_LEGAL_COMMAND``) is executed on ``state`` with the world's uniforms ``world[used:]``
     (:func:`walker.rules.toggle_draw_count` of them) and recorded in ``commands[t]`` (the root's
@@ -40,9 +40,9 @@ def finish_step(tree, spare, queue, n_nodes, command, state, t, world, used, prm
     ``reuse`` and that child's state is the real one, else restarted there in place.
 
     Returns ``(command, node count, whether the tree is now spare, uniforms used)``; the command is
-    ``NO_LEGAL_COMMAND`` (nothing done) when none is legal."""
+    ``NO_LEGAL_COMMAND`` (nothing done) when none is legal. ``general``: :func:`.search.general_loop` of ``cfg``."""
     if command == NO_LEGAL_COMMAND:
-        command = choose(tree, 0, final_mode, cfg, rng)
+        command = choose(tree, 0, final_mode, cfg, general, rng)
     if command == NO_LEGAL_COMMAND:
         return command, n_nodes, False, used
     root_visits[t] = tree.visits[0]
@@ -59,7 +59,7 @@ def finish_step(tree, spare, queue, n_nodes, command, state, t, world, used, prm
 
 @njit(cache=True)
 def walk_steps(tree, spare, queue, counters, t_stop, sims, state, commands, root_visits, world, first_previous, prm,
-               tree_prm, cfg, rng, sc, net, inv_len, rim, final_mode, reuse, inc, model, inc_rng, has_incumbent,
+               tree_prm, cfg, general, rng, sc, net, inv_len, rim, final_mode, reuse, inc, model, inc_rng, has_incumbent,
                candidates):
     """Real steps ``counters[STEP] .. t_stop - 1`` of ``sims`` simulations each (see the module).
 
@@ -69,7 +69,7 @@ def walk_steps(tree, spare, queue, counters, t_stop, sims, state, commands, root
     ``inc`` the incumbent's arrays (``has_incumbent``: whether there is one), offered
     ``candidates`` root children per step (0: all). Returns ``WALKED``, or why it stopped early:
     ``NEEDS_ROOM`` (a search might not fit the tree), ``NEEDS_DRAWS`` (``world`` may run out) or
-    ``NO_COMMAND_LEFT``."""
+    ``NO_COMMAND_LEFT``. ``general``: :func:`.search.general_loop` of ``cfg``."""
     t, n_nodes, used = counters[STEP], counters[NODES], counters[USED]
     most_draws = domain_n_legs(state)  # a step's toggle uniforms: one per commanded leg at most
     while t < t_stop:
@@ -80,13 +80,13 @@ def walk_steps(tree, spare, queue, counters, t_stop, sims, state, commands, root
         previous = commands[t - 1] if t > 0 else first_previous
         if has_incumbent:
             reevaluate(inc, state, t, previous, model, cfg, inc_rng, sc)
-        n_nodes = simulate_tuples(tree, n_nodes, 0, sims, tree_prm, cfg, rng, sc, net, inv_len, rim)
+        n_nodes = simulate_tuples(tree, n_nodes, 0, sims, tree_prm, cfg, rng, sc, net, inv_len, rim, general)
         command = NO_LEGAL_COMMAND
         if has_incumbent:
             offer(inc, tree, 0, candidate_stop(tree.n_children[0], candidates), model, cfg, inc_rng, sc)
             command = planned_command(inc, tree.step[0])
         command, n_nodes, swapped, used = finish_step(tree, spare, queue, n_nodes, command, state, t, world, used, prm,
-                                                      final_mode, reuse, cfg, rng, commands, root_visits)
+                                                      final_mode, reuse, cfg, general, rng, commands, root_visits)
         if command == NO_LEGAL_COMMAND:
             return NO_COMMAND_LEFT
         if swapped:
