@@ -38,7 +38,7 @@ Compile time (a cold cache) follows from two habits of numba that the kernels wo
   four times: a literal 0 and a read-only global row of zeros), and take no global arrays;
 * numba drops a branch on ``arg is None`` before it types it, so a variant of a kernel that a run
   does not need is kept out of its compile by a ``None`` argument (the MCTS simulation loop's
-  sampled children and chance nodes: :func:`gait_search.mcts.search.general_loop`).
+  sampled children and chance nodes: :func:`gait_search.mcts.modes.general_loop`).
 
 >>> from walker import kernel_cache
 >>> kernel_cache.cache_dir().name == "walker-" + kernel_cache.source_digest()

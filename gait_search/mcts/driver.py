@@ -22,8 +22,8 @@ from walker.rules import binomial_table
 from gait_search.configs import MCTSConfig
 from gait_search.domain import NO_COMMAND, NO_LEGAL_COMMAND, Problem, domain_execute
 from gait_search.mcts.incumbent import Incumbent, incumbent_arrays
-from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_CODES
-from gait_search.mcts.search import Scratch, Settings, general_loop, simulate
+from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_CODES, general_loop
+from gait_search.mcts.search import Scratch, Settings, simulate
 from gait_search.mcts.tree import ENUMERATE_MAX_CHILDREN, Tree, command_count, grown, new_tree, slots_per_node
 from gait_search.mcts.walk import NO_COMMAND_LEFT, NODES, STEP, SWAPPED, USED, WALKED, finish_step, walk_steps
 from gait_search.plan import Plan, execute, steps_per_call
@@ -180,6 +180,7 @@ class Walk:
         p_switch = problem.params.p_switch
         self.chance = config.chance and 0.0 < p_switch < 1.0  # otherwise every outcome is certain: the plain tree
         self.cfg = settings_for(problem, config, p_switch if self.chance else 0.0)
+        self.general = general_loop(self.cfg)  # which simulation loop the kernels compile (modes.general_loop)
         self.final_mode = FINAL_CODES[config.final]
         self.reuse = config.reuse and not self.chance  # a chance tree is rebuilt every step: the outcome picks a subtree
         self.state = problem.initial_state()
@@ -215,8 +216,8 @@ class Walk:
         arrays, model, inc_rng = (inc.arrays, inc.model, inc.rng) if inc is not None else self._no_incumbent()
         why = walk_steps(search.tree, search.spare, search.queue, c, t_stop, self.config.simulations, self.state,
                          self.commands, self.root_visits, world.buffer, self.problem.previous_command, self.prm,
-                         self.tree_prm, self.cfg, general_loop(self.cfg), self.rng, self.scratch, *self.values, self.final_mode, self.reuse,
-                         arrays, model, inc_rng, inc is not None, self.config.candidates)
+                         self.tree_prm, self.cfg, self.general, self.rng, self.scratch, *self.values, self.final_mode,
+                         self.reuse, arrays, model, inc_rng, inc is not None, self.config.candidates)
         search.n_nodes, world.used = int(c[NODES]), int(c[USED])
         if c[SWAPPED]:
             search.swap()
@@ -266,7 +267,7 @@ class Walk:
             self.world.reserve(self.problem.n_cirri)
             command, n_nodes, swapped, used = finish_step(
                 search.tree, search.spare, search.queue, search.n_nodes, command, self.state, t, self.world.buffer,
-                self.world.used, self.prm, self.final_mode, self.reuse, self.cfg, general_loop(self.cfg), self.rng,
+                self.world.used, self.prm, self.final_mode, self.reuse, self.cfg, self.general, self.rng,
                 self.commands, self.root_visits)
             if command == NO_LEGAL_COMMAND:
                 break  # no legal command: execute() reports it
@@ -299,7 +300,7 @@ class Walk:
         rows = (np.zeros(problem.steps, np.int64), np.zeros(problem.steps, np.int64))
         if config.time_budget is None:
             walk_steps(search.tree, search.spare, search.queue, np.array([0, 1, 0, 0]), 1, 1, state, *rows, world,
-                       NO_COMMAND, self.prm, self.tree_prm, cfg, general_loop(cfg), self.rng.copy(), scratch, *self.values,
+                       NO_COMMAND, self.prm, self.tree_prm, cfg, self.general, self.rng.copy(), scratch, *self.values,
                        self.final_mode, self.reuse, arrays, model, inc_rng, inc is not None, config.candidates)
             return
         if inc is not None:
@@ -308,7 +309,7 @@ class Walk:
                                       *self.values))
         command = NO_LEGAL_COMMAND if inc is None else inc.offer(search.tree, time.perf_counter() + 60.0)
         finish_step(search.tree, search.spare, search.queue, search.n_nodes, command, state, 0, world, 0, self.prm,
-                    self.final_mode, self.reuse, cfg, general_loop(cfg), self.rng.copy(), *rows)
+                    self.final_mode, self.reuse, cfg, self.general, self.rng.copy(), *rows)
 
 
 def mcts_plan(problem: Problem, config: MCTSConfig | None = None, seed: int | None = 0, progress=None) -> Plan:

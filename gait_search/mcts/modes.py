@@ -33,3 +33,10 @@ BACKUP_CODES = {"mean": BACKUP_MEAN, "max": BACKUP_MAX}
 # every choice the settings offer has a kernel constant, and no constant lacks a name
 assert set(LEAF_CODES) == set(LEAF_MODES) and set(FINAL_CODES) == set(FINAL_CHOICES)
 assert set(BACKUP_CODES) == set(BACKUPS)
+
+
+def general_loop(cfg) -> bool | None:
+    """The search kernels' ``general`` for the settings ``cfg``: ``None`` when every node lists its children
+    and there are no chance nodes (:func:`.search.simulate_listed` serves), else ``True``. numba compiles no
+    branch that an ``is None`` rules out, so a listed search compiles neither sampled children nor chance nodes."""
+    return None if cfg.list_all and cfg.p_chance <= 0.0 else True

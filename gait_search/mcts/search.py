@@ -27,7 +27,7 @@ from numba import njit
 from gait_search.domain import NO_LEGAL_COMMAND, domain_best_command, domain_legal_commands, domain_step
 from gait_search.mcts.chance import chance_backup, chance_q, decision_visits, draw_outcome, expand_outcome, outcome_of
 from gait_search.mcts.leaf import evaluate, plays_leaf, static_leaf
-from gait_search.mcts.modes import FINAL_BEST, FINAL_VISITS
+from gait_search.mcts.modes import FINAL_BEST, FINAL_VISITS, general_loop
 from gait_search.mcts.proposal import DUPLICATE_LIMIT, marginals_into, sample_command, widening_allows
 from gait_search.mcts.tree import (ENUMERATE_MAX_CHILDREN, NOT_OPENED, UNEXPANDED, Tree, child_of, copy_state,
                                    init_node, init_row, legal_children, q_of)
@@ -223,7 +223,6 @@ def expand(tree, node, idx, prm, cfg, rng, sc):
     return add_child(tree, node, j, command, idx, prm, rng, sc)
 
 
-
 @njit(cache=True, inline="always")
 def select(tree, root, n_nodes, limit, prm, cfg, rng, sc):
     """Descend from ``root`` to this simulation's leaf; returns ``(leaf, n_nodes)``.
@@ -284,12 +283,6 @@ def simulate(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim):
     return _simulate_fields(n_nodes, root, n_sims, prm, rng, inv_len, rim, general_loop(cfg), *tree, *cfg, *sc, *net)
 
 
-def general_loop(cfg: Settings):
-    """The kernels' ``general``: ``None`` when every node lists its children and there are no chance nodes
-    (:func:`simulate_listed` serves), else ``True``; numba compiles no branch that an ``is None`` rules out."""
-    return None if cfg.list_all and cfg.p_chance <= 0.0 else True
-
-
 # where each tuple's fields end in :func:`_simulate_fields`' ``fields`` (globals: numba slices tuples by constants)
 _TREE_END = len(Tree._fields)
 _SETTINGS_END = _TREE_END + len(Settings._fields)
@@ -309,8 +302,8 @@ def _simulate_fields(n_nodes, root, n_sims, prm, rng, inv_len, rim, general, *fi
 
 @njit(cache=True)
 def simulate_tuples(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim, general):
-    """:func:`simulate` (the kernel, for callers in numba); ``general``: :func:`general_loop` of ``cfg``."""
-    if general is None:  # (the general loop below is then not compiled: see general_loop)
+    """:func:`simulate` (the kernel, for callers in numba); ``general``: :func:`.modes.general_loop` of ``cfg``."""
+    if general is None:  # (the general loop below is then not compiled)
         return simulate_listed(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len, rim)
     capacity = tree.parent.shape[0]
     limit = min(tree.step[root] + cfg.depth, cfg.horizon)
@@ -373,7 +366,7 @@ def simulate_listed(tree, n_nodes, root, n_sims, prm, cfg, rng, sc, net, inv_len
 def choose(tree, root, final_mode, cfg, general, rng):
     """The root's command by the final mode (``FINAL_*``), ties at random; ``NO_LEGAL_COMMAND`` if
     none was visited. With chance nodes: the best expected value (UCB1 without exploration).
-    ``general``: :func:`general_loop` of ``cfg`` (``None``: the chance branch is not compiled)."""
+    ``general``: :func:`.modes.general_loop` of ``cfg`` (``None``: the chance branch is not compiled)."""
     if general is not None and cfg.p_chance > 0.0:
         if tree.visits[root] == 0 or tree.n_legal[root] <= 0:
             return NO_LEGAL_COMMAND

@@ -40,7 +40,7 @@ def finish_step(tree, spare, queue, n_nodes, command, state, t, world, used, prm
     ``reuse`` and that child's state is the real one, else restarted there in place.
 
     Returns ``(command, node count, whether the tree is now spare, uniforms used)``; the command is
-    ``NO_LEGAL_COMMAND`` (nothing done) when none is legal. ``general``: :func:`.search.general_loop` of ``cfg``."""
+    ``NO_LEGAL_COMMAND`` (nothing done) when none is legal. ``general``: :func:`.modes.general_loop` of ``cfg``."""
     if command == NO_LEGAL_COMMAND:
         command = choose(tree, 0, final_mode, cfg, general, rng)
     if command == NO_LEGAL_COMMAND:
@@ -59,8 +59,8 @@ def finish_step(tree, spare, queue, n_nodes, command, state, t, world, used, prm
 
 @njit(cache=True)
 def walk_steps(tree, spare, queue, counters, t_stop, sims, state, commands, root_visits, world, first_previous, prm,
-               tree_prm, cfg, general, rng, sc, net, inv_len, rim, final_mode, reuse, inc, model, inc_rng, has_incumbent,
-               candidates):
+               tree_prm, cfg, general, rng, sc, net, inv_len, rim, final_mode, reuse, inc, model, inc_rng,
+               has_incumbent, candidates):
     """Real steps ``counters[STEP] .. t_stop - 1`` of ``sims`` simulations each (see the module).
 
     ``counters`` holds the step, the node count and the uniforms of ``world`` used, updated after
@@ -69,7 +69,7 @@ def walk_steps(tree, spare, queue, counters, t_stop, sims, state, commands, root
     ``inc`` the incumbent's arrays (``has_incumbent``: whether there is one), offered
     ``candidates`` root children per step (0: all). Returns ``WALKED``, or why it stopped early:
     ``NEEDS_ROOM`` (a search might not fit the tree), ``NEEDS_DRAWS`` (``world`` may run out) or
-    ``NO_COMMAND_LEFT``. ``general``: :func:`.search.general_loop` of ``cfg``."""
+    ``NO_COMMAND_LEFT``. ``general``: :func:`.modes.general_loop` of ``cfg``."""
     t, n_nodes, used = counters[STEP], counters[NODES], counters[USED]
     most_draws = domain_n_legs(state)  # a step's toggle uniforms: one per commanded leg at most
     while t < t_stop:
