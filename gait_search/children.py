@@ -110,6 +110,13 @@ def _completions(release_left, attach_left, size_left, releases, attaches, attac
     return total
 
 
+@njit(cache=True, inline="always")
+def uniform_rank(rng, total):
+    """``floor(u * total)`` for one uniform ``u`` from ``rng``, kept below ``total``: the rank of a
+    uniform pick among ``total`` legal commands (as a float: legal sets can exceed int64's exact range)."""
+    return min(np.floor(uniform(rng) * total), total - 1.0)
+
+
 @njit(cache=True)
 def draw_legal_command(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, total, binom,
                        rng):
@@ -119,7 +126,7 @@ def draw_legal_command(gait_state, n, previous_command, min_attached, no_repeat,
     allowed = rules.allowed_legs(n, previous_command, no_repeat)
     attached = n - rules.popcount(gait_state)
     n_release, n_attach = rules.popcount(allowed & ~gait_state), rules.popcount(allowed & gait_state)
-    target = min(np.floor(uniform(rng) * total), total - 1.0)
+    target = uniform_rank(rng, total)
     # (int64 zeros, not literals: numba would compile _completions once per literal it is first typed with)
     size, zero = np.int64(0), np.int64(0)
     while True:  # the block of commands of ``size`` legs that holds the target
@@ -165,7 +172,7 @@ def random_legal_command(gait_state, n, previous_command, min_attached, no_repea
     if total == 0.0:
         return np.int64(NO_LEGAL_COMMAND)
     if listed is not None and total <= listed.shape[0]:
-        target = min(np.floor(uniform(rng) * total), total - 1.0)
+        target = uniform_rank(rng, total)
         rules.legal_commands_into(gait_state, n, previous_command, min_attached, no_repeat, max_legs, allow_empty,
                                   listed)
         return listed[int(target)]

@@ -70,7 +70,7 @@ def decode_batch(prefs, s0, previous_command, prm, min_attached, no_repeat, max_
     """
     pop, steps, n = prefs.shape
     s = np.empty_like(s0)
-    draws, ranked = np.zeros(n), np.empty((5, n + 1))  # (best_subset's scratch: none allocated per step)
+    draws, ranked = np.empty(n), np.empty((5, n + 1))  # (best_subset's scratch: none allocated per step)
     for p in range(pop):
         s[:] = s0
         prev = previous_command
