@@ -17,6 +17,8 @@ and its peak resident memory (the child's own VmHWM, which it writes as it exits
   steps) at the largest size: whole command (goal <= 60 s) and peak memory (goal <= 1 GB).
 * ``beam``: ``walker beam --steps T --width W --no-animation`` at each size from 1,000: search per
   step (linear when it stays flat).
+* ``first`` (only when asked: ``--only first [--code OTHER_CHECKOUT]``): the first ``walker mcts`` and
+  ``walker greedy`` on an empty kernel cache, and the warm ``walker mcts`` (:func:`first_runs`).
 * ``heading``: why greedy walks less far on long walks: the best 100-step gait's cycle repeated for
   10,000 steps (``walker simulate``'s kernel) turns the cell; greedy's distance per step and final
   heading at 2,000 and 10,000 steps (``walker greedy --no-animation``).
@@ -51,9 +53,12 @@ CHILD = ("import atexit, sys\n"
          "sys.exit(main(sys.argv[2:]))")
 
 
-def walker(args: list[str], out: Path) -> dict:
-    """Run ``walker ARGS --out OUT`` as a child; its result.json, wall time and peak memory."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+def walker(args: list[str], out: Path, code: Path = ROOT, cache: Path | None = None) -> dict:
+    """Run ``walker ARGS --out OUT`` as a child (the checkout ``code``; numba's cache root ``cache``, by
+    default the user's); its result.json, wall time and peak memory."""
+    env = dict(os.environ, PYTHONPATH=str(code) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if cache is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache)
     peak_file = out.parent / f".{out.name}.peak_kb"
     started = time.perf_counter()
     child = subprocess.run([sys.executable, "-c", CHILD, str(peak_file), *args, "--out", str(out), "--overwrite"],
@@ -83,11 +88,15 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=0.001, help="--time-budget seconds per step")
     ap.add_argument("--beam-width", type=int, default=100)
     ap.add_argument("--keep", help="keep the result folders here (default: a temporary folder)")
+    ap.add_argument("--code", action="append", default=[], help="table 'first': another checkout to time "
+                    "beside this one (repeatable)")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     only = set(args.only.split(","))
     base = Path(args.keep or tempfile.mkdtemp(prefix="bench_horizon_"))
     base.mkdir(parents=True, exist_ok=True)
+    if "first" in only:  # before the warm-up below: each checkout compiles into a cache of its own
+        first_runs(base, [ROOT, *map(Path, args.code)])
     walker(["mcts", "--steps", "5", "--no-animation"], base / "warm")  # kernels into the cache, not counted
     walker(["beam", "--steps", "5", "--no-animation"], base / "warm")
     largest = max(sizes)
@@ -138,6 +147,29 @@ def main() -> None:
               + "\n")
     if "heading" in only:
         heading(base)
+
+
+WARM_RUNS = 3  # warm whole-command runs per checkout in table 'first'
+
+
+def first_runs(base: Path, checkouts: list[Path]) -> None:
+    """Table ``first`` (``--only first``; minutes: every kernel compiles): per checkout, in one empty
+    kernel cache, the whole first ``walker mcts --no-animation``, then the first ``walker greedy
+    --no-animation`` after it (what mcts compiled is shared), then warm ``walker mcts --no-animation``
+    (mean and sample standard deviation of :data:`WARM_RUNS`)."""
+    rows = []
+    for code in checkouts:
+        cache = Path(tempfile.mkdtemp(prefix="cold_", dir=base))
+        mcts = walker(["mcts", "--no-animation"], base / "first_mcts", code, cache)["wall"]
+        greedy = walker(["greedy", "--no-animation"], base / "first_greedy", code, cache)["wall"]
+        warm = [walker(["mcts", "--no-animation"], base / "first_mcts", code, cache)["wall"] for _ in range(WARM_RUNS)]
+        mean = sum(warm) / len(warm)
+        sd = (sum((w - mean) ** 2 for w in warm) / (len(warm) - 1)) ** 0.5
+        rows.append([str(code), f"{mcts:.1f} s", f"{greedy:.1f} s", f"{mean:.2f} ± {sd:.2f} s"])
+        print(f"first {code}: {rows[-1]}", file=sys.stderr, flush=True)
+    print("first runs, one empty kernel cache per checkout (one after the other)\n")
+    print(table(["checkout", "first walker mcts", "then first walker greedy", f"warm walker mcts (n={WARM_RUNS})"],
+                rows) + "\n")
 
 
 def heading(base: Path) -> None:
