@@ -5,7 +5,7 @@
 The issue's targets (issue 9): greedy 100-step distance >= 30.56 (80% of the best known joint
 gait, 38.196) in <= 10 min on 2 cores; goal >= 34.38 (90%) in <= 3 min. Trains through the Python
 API (:func:`gait_search.dqn.start_training` and :func:`~gait_search.dqn.train_dqn` with
-``DQNConfig.for_max_legs(14)``, what ``walker train-dqn --max-legs 14`` runs: the one DQN loop with
+``DQNConfig.for_head("branching")``, what ``walker train-dqn --max-legs 14`` runs: the one DQN loop with
 its branching head), one fresh process per seed so each pays its own kernel loading, and
 prints, as markdown: the wall time of the whole process (imports, numba kernels, training, the
 replayed plan), its user CPU time, the training loop's own time, the greedy distance of the
@@ -33,10 +33,11 @@ _CHILD = """
 import json, sys
 from gait_search.domain import Problem
 from gait_search.dqn import DQNConfig, start_training, train_dqn
+from gait_search.dqn.config import BRANCHING_HEAD
 from gait_search.dqn.model_io import greedy_rollout
 from walker.gait import GaitRules
 seed, overrides = int(sys.argv[1]), json.loads(sys.argv[2])
-state = start_training(Problem.make(100, rules=GaitRules(max_legs=14)), DQNConfig.for_max_legs(14, **overrides), seed)
+state = start_training(Problem.make(100, rules=GaitRules(max_legs=14)), DQNConfig.for_head(BRANCHING_HEAD, **overrides), seed)
 result = train_dqn(state)
 state.online.load_state_dict(state.best_state)
 commands, distance, _ = greedy_rollout(state.online, state.head, state.problem, 100, False, seed=seed)
@@ -60,7 +61,7 @@ def run_seed(seed: int, overrides: dict) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
-    ap.add_argument("--episodes", type=int, default=None, help="training episodes (default: DQNConfig.for_max_legs(14)'s)")
+    ap.add_argument("--episodes", type=int, default=None, help="training episodes (default: the branching head's, DQNConfig.for_head)")
     args = ap.parse_args()
     overrides = {} if args.episodes is None else {"episodes": args.episodes}
     seeds = [int(s) for s in args.seeds.split(",")]

@@ -6,7 +6,8 @@
 Every figure comes from a real ``walker`` command run as a child process (``python -c "from
 gait_search.cli import main ..."``, this checkout's code), kernels already in the cache (one warm-up
 run first, not counted): its ``search_seconds`` from ``result.json``, the whole command's wall time
-and its peak resident memory (the child's own VmHWM, which it writes as it exits).
+and its peak resident memory (the child's own VmHWM, which it writes as it exits, plus that of the
+processes that draw its still pictures: :func:`peak_bytes`).
 
 * ``mcts``: ``walker mcts --steps T --no-animation`` at each size: search per step and its ratio to
   the smallest size's (the goal: within 1.5x at every size), the distance per step (the best
@@ -19,6 +20,8 @@ and its peak resident memory (the child's own VmHWM, which it writes as it exits
   step (linear when it stays flat).
 * ``first`` (only when asked: ``--only first [--code OTHER_CHECKOUT]``): the first ``walker mcts`` and
   ``walker greedy`` on an empty kernel cache, and the warm ``walker mcts`` (:func:`first_runs`).
+* ``warm`` (only when asked: ``--only warm [--code OTHER_CHECKOUT]``): the warm whole ``walker mcts
+  --no-animation`` of each checkout, runs alternating (:func:`warm_runs`): a minute.
 * ``heading``: why greedy walks less far on long walks: the best 100-step gait's cycle repeated for
   10,000 steps (``walker simulate``'s kernel) turns the cell; greedy's distance per step and final
   heading at 2,000 and 10,000 steps (``walker greedy --no-animation``).
@@ -42,15 +45,20 @@ ROOT = Path(__file__).resolve().parent.parent
 BEST_CYCLE_SPEED = 0.2183  # the best one-leg cycle's steady speed (docs/pages/results.md, gait analysis)
 
 
-# walker as a child that reports its own peak (VmHWM; the long-walk memory test runs it too): wait4's ru_maxrss
-# would also count the image of the forking parent, which Linux carries across exec
-CHILD = ("import atexit, sys\n"
-         "def peak():\n"
-         "    kb = next(l for l in open('/proc/self/status') if l.startswith('VmHWM')).split()[1]\n"
-         "    open(sys.argv[1], 'w').write(kb)\n"
-         "atexit.register(peak)\n"
-         "from gait_search.cli import main\n"
-         "sys.exit(main(sys.argv[2:]))")
+# walker as a child that reports its peak memory, and that of its picture processes (the long-walk memory
+# test runs it too)
+CHILD = (Path(__file__).resolve().parent / "measured_walker.py").read_text()
+
+
+def peak_bytes(peak_file: Path) -> int:
+    """The peak memory a :data:`CHILD` run wrote to ``peak_file``: its own plus that of each of its
+    picture processes (a sum of peaks, so an upper bound of the peak of them all at once; it counts
+    twice the pages a fork shares with its parent)."""
+    pictures = sorted(peak_file.parent.glob(f"{peak_file.name}.*"))
+    total = sum(int(p.read_text()) for p in [peak_file, *pictures]) * 1024
+    for p in pictures:
+        p.unlink()
+    return total
 
 
 def walker(args: list[str], out: Path, code: Path = ROOT, cache: Path | None = None) -> dict:
@@ -59,15 +67,17 @@ def walker(args: list[str], out: Path, code: Path = ROOT, cache: Path | None = N
     env = dict(os.environ, PYTHONPATH=str(code) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     if cache is not None:
         env["NUMBA_CACHE_DIR"] = str(cache)
+    out.parent.mkdir(parents=True, exist_ok=True)
     peak_file = out.parent / f".{out.name}.peak_kb"
     started = time.perf_counter()
+    # cwd: not a checkout, whose code ``python -c`` would import before PYTHONPATH's (sys.path[0] is "")
     child = subprocess.run([sys.executable, "-c", CHILD, str(peak_file), *args, "--out", str(out), "--overwrite"],
-                           env=env, capture_output=True, text=True)
+                           env=env, capture_output=True, text=True, cwd=out.parent)
     wall = time.perf_counter() - started
     if child.returncode != 0:
         raise SystemExit(f"walker {' '.join(args)} failed ({child.returncode}): {child.stderr.strip()[-500:]}")
     result = json.loads((out / "result.json").read_text())
-    peak = int(peak_file.read_text()) * 1024  # bytes
+    peak = peak_bytes(peak_file)
     return {"result": result, "wall": wall, "peak": peak, "stdout": child.stdout.strip(), "stderr": child.stderr.strip()}
 
 
@@ -88,7 +98,7 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=0.001, help="--time-budget seconds per step")
     ap.add_argument("--beam-width", type=int, default=100)
     ap.add_argument("--keep", help="keep the result folders here (default: a temporary folder)")
-    ap.add_argument("--code", action="append", default=[], help="table 'first': another checkout to time "
+    ap.add_argument("--code", action="append", default=[], help="tables 'first' and 'warm': another checkout to time "
                     "beside this one (repeatable)")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
@@ -97,6 +107,12 @@ def main() -> None:
     base.mkdir(parents=True, exist_ok=True)
     if "first" in only:  # before the warm-up below: each checkout compiles into a cache of its own
         first_runs(base, [ROOT, *map(Path, args.code)])
+    if "warm" in only:
+        checkouts = [ROOT, *map(Path, args.code)]
+        print("warm walker mcts --no-animation, the user's kernel cache\n")
+        print(table(["checkout", f"whole command (n={WARM_RUNS}, alternating)"],
+                    [[str(c), w] for c, w in zip(checkouts, warm_runs(base, checkouts, [None] * len(checkouts)))])
+              + "\n")
     walker(["mcts", "--steps", "5", "--no-animation"], base / "warm")  # kernels into the cache, not counted
     walker(["beam", "--steps", "5", "--no-animation"], base / "warm")
     largest = max(sizes)
@@ -149,27 +165,41 @@ def main() -> None:
         heading(base)
 
 
-WARM_RUNS = 3  # warm whole-command runs per checkout in table 'first'
+WARM_RUNS = 5  # warm whole-command runs per checkout in tables 'first' and 'warm', alternating between checkouts
 
 
 def first_runs(base: Path, checkouts: list[Path]) -> None:
     """Table ``first`` (``--only first``; minutes: every kernel compiles): per checkout, in one empty
     kernel cache, the whole first ``walker mcts --no-animation``, then the first ``walker greedy
-    --no-animation`` after it (what mcts compiled is shared), then warm ``walker mcts --no-animation``
-    (mean and sample standard deviation of :data:`WARM_RUNS`)."""
-    rows = []
+    --no-animation`` after it (what mcts compiled is shared); then :func:`warm_runs` on those caches."""
+    rows, caches = [], []
     for code in checkouts:
         cache = Path(tempfile.mkdtemp(prefix="cold_", dir=base))
         mcts = walker(["mcts", "--no-animation"], base / "first_mcts", code, cache)["wall"]
         greedy = walker(["greedy", "--no-animation"], base / "first_greedy", code, cache)["wall"]
-        warm = [walker(["mcts", "--no-animation"], base / "first_mcts", code, cache)["wall"] for _ in range(WARM_RUNS)]
-        mean = sum(warm) / len(warm)
-        sd = (sum((w - mean) ** 2 for w in warm) / (len(warm) - 1)) ** 0.5
-        rows.append([str(code), f"{mcts:.1f} s", f"{greedy:.1f} s", f"{mean:.2f} ± {sd:.2f} s"])
+        rows.append([str(code), f"{mcts:.1f} s", f"{greedy:.1f} s"])
+        caches.append(cache)
         print(f"first {code}: {rows[-1]}", file=sys.stderr, flush=True)
+    warm = warm_runs(base, checkouts, caches)
     print("first runs, one empty kernel cache per checkout (one after the other)\n")
-    print(table(["checkout", "first walker mcts", "then first walker greedy", f"warm walker mcts (n={WARM_RUNS})"],
-                rows) + "\n")
+    print(table(["checkout", "first walker mcts", "then first walker greedy",
+                 f"then warm walker mcts (n={WARM_RUNS}, alternating)"],
+                [row + [w] for row, w in zip(rows, warm)]) + "\n")
+
+
+def warm_runs(base: Path, checkouts: list[Path], caches: list[Path | None]) -> list[str]:
+    """The whole warm ``walker mcts --no-animation`` of each checkout (in its kernel cache, ``None``:
+    the user's): :data:`WARM_RUNS` runs each, alternating between the checkouts so that a busier
+    moment of the machine falls on all of them; mean and sample standard deviation."""
+    for code, cache in zip(checkouts, caches):  # a warm-up each, not counted (it may compile)
+        walker(["mcts", "--no-animation"], base / "warm_mcts", code, cache)
+    walls = [[] for _ in checkouts]
+    for _ in range(WARM_RUNS):
+        for wall, code, cache in zip(walls, checkouts, caches):
+            wall.append(walker(["mcts", "--no-animation"], base / "warm_mcts", code, cache)["wall"])
+    from gait_search.stats import sample_sd
+
+    return [f"{sum(w) / len(w):.2f} ± {sample_sd(w):.2f} s" for w in walls]
 
 
 def heading(base: Path) -> None:

@@ -1,17 +1,26 @@
 """Simulator speed: scalar and batched kernels, snapshot cost, whole-command times.
 
-    python benchmarks/bench_sim.py
+    python benchmarks/bench_sim.py [--processes K [--code OTHER_CHECKOUT ...]]
 
 Prints one figure per line. Everything runs on one core (numba kernels are single-threaded).
+
+A kernel's speed differs from one process to the next on a shared machine by far more than between
+versions (the same machine code measured 178-284 ns per batched step in alternating processes of a
+2-core VM): ``--processes K`` measures the kernels in K fresh processes per checkout, alternating
+between this checkout and each ``--code`` one, and prints their mean and sample standard deviation.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
 import subprocess
 import sys
 import tempfile
 import time
 import timeit
+from pathlib import Path
 
 import numpy as np
 
@@ -22,6 +31,8 @@ from walker.model import Walker
 from walker.params import WalkerParams
 
 STUDY_US_PER_STEP = 49.0  # the study's Python port of Larson's model, on this machine
+BATCHES = (256, 1024, 8192)  # walkers per call of the batched kernel
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def best_of(fn, repeat=5):
@@ -33,7 +44,9 @@ def best_of(fn, repeat=5):
     return min(times)
 
 
-def main() -> None:
+def kernel_speeds() -> dict[str, float]:
+    """ns per step of the scalar kernel (a 1 M-step rollout, every state recorded) and of the batched
+    kernel at each of :data:`BATCHES`."""
     g = default_geometry()
     prm = WalkerParams().kernel_vector(g.span)
     rng = np.random.default_rng(0)
@@ -46,11 +59,10 @@ def main() -> None:
     us = np.zeros(T)
     xyt, modes = np.empty((T + 1, HEADER)), np.empty((T + 1, n), np.uint8)  # x, y, theta per step
     physics.rollout_inplace(s0.copy(), legs[:10], us[:10], prm, xyt[:11], modes[:11])
-    t = best_of(lambda: physics.rollout_inplace(s0.copy(), legs, us, prm, xyt, modes), 3)
-    print(f"scalar kernel (rollout, recording every state): {T / t / 1e6:.2f} M steps/s  ({t / T * 1e9:.0f} ns/step)")
+    speeds = {"scalar": best_of(lambda: physics.rollout_inplace(s0.copy(), legs, us, prm, xyt, modes), 3) / T * 1e9}
 
     # batched: B walkers, B commands per call
-    for B in (256, 1024, 8192):
+    for B in BATCHES:
         states = np.tile(s0, (B, 1))
         blegs = rng.integers(-1, n, (50, B))
         bus = np.zeros(B)
@@ -61,9 +73,56 @@ def main() -> None:
             for row in blegs:
                 physics.step_batch(states, row, bus, prm, rewards)
 
-        t = best_of(run, 5)
-        steps = blegs.size
-        print(f"batched kernel, B={B:5d}: {steps / t / 1e6:.2f} M steps/s  ({t / steps * 1e9:.0f} ns/step)")
+        speeds[f"batched B={B}"] = best_of(run, 5) / blegs.size * 1e9
+    return speeds
+
+
+def kernels_in_processes(checkouts: list[Path], processes: int) -> None:
+    """The kernel speeds of each checkout, measured in ``processes`` fresh processes each (alternating)."""
+    from gait_search.stats import sample_sd
+
+    runs = {code: [] for code in checkouts}
+    scratch = tempfile.mkdtemp()  # the children's working folder: no checkout's code comes first there
+    for _ in range(processes):
+        for code in checkouts:
+            env = dict(os.environ, PYTHONPATH=str(code) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+            child = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--kernels-json"], env=env,
+                                   cwd=scratch, capture_output=True, text=True, check=True)
+            runs[code].append(json.loads(child.stdout.splitlines()[-1]))
+    names = list(runs[checkouts[0]][0])
+    print(f"kernels, ns per step, mean ± sample sd of {processes} processes per checkout (alternating):")
+    for code, measured in runs.items():
+        cells = [f"{name} {np.mean([m[name] for m in measured]):.0f} ± {sample_sd([m[name] for m in measured]):.0f}"
+                 for name in names]
+        print(f"  {code}: " + "; ".join(cells))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--processes", type=int, default=1, help="measure the kernels in this many fresh processes")
+    ap.add_argument("--code", action="append", default=[], help="with --processes: another checkout beside this one")
+    ap.add_argument("--kernels-json", action="store_true", help=argparse.SUPPRESS)  # a child of --processes
+    args = ap.parse_args()
+    if args.kernels_json:
+        print(json.dumps(kernel_speeds()))
+        return
+    if args.processes > 1:
+        kernels_in_processes([ROOT, *map(Path, args.code)], args.processes)
+        return
+    speeds = kernel_speeds()
+    print(f"scalar kernel (rollout, recording every state): {1e3 / speeds['scalar']:.2f} M steps/s  "
+          f"({speeds['scalar']:.0f} ns/step)")
+    for B in BATCHES:
+        ns = speeds[f"batched B={B}"]
+        print(f"batched kernel, B={B:5d}: {1e3 / ns:.2f} M steps/s  ({ns:.0f} ns/step)")
+
+    g = default_geometry()
+    prm = WalkerParams().kernel_vector(g.span)
+    s0 = physics.initial_state(g.bases)
+    T = 1_000_000
+    legs = np.random.default_rng(0).integers(0, g.n_cirri, T)
+    us = np.zeros(T)
+    xyt, modes = np.empty((T + 1, HEADER)), np.empty((T + 1, g.n_cirri), np.uint8)
 
     # snapshots
     w = Walker()

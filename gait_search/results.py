@@ -287,12 +287,13 @@ class WriteInterrupted(KeyboardInterrupt):
 
 
 def write_plan(plan: Plan, out_dir: str | Path, *, animation: bool = True, fps: int = 10,
-               beam_best: float | None = None, progress=None, frames=None) -> dict[str, Path]:
+               beam_best: float | None = None, progress=None, frames=None, pictures=None) -> dict[str, Path]:
     """Write the whole result folder of ``plan``; returns the paths written, by kind.
 
     ``progress(i, total)`` is called while the animation renders; ``frames`` (``"A:B"``) the
     steps the pictures show (:func:`walker.render.canvas.frame_window`: by default all, or the last
-    200 of a longer walk). The folder is built in a hidden
+    200 of a longer walk); ``pictures`` a :class:`~gait_search.picture_worker.PictureWorker` to
+    draw the still pictures (default: drawn here). The folder is built in a hidden
     sibling and renamed into place when whole (:func:`walker.folders.building`); with
     ``--overwrite`` it replaces the previous run atomically, so it holds this run's files only.
     On Ctrl-C the files already written are put in place, ``result.json`` rewritten to say so
@@ -303,12 +304,13 @@ def write_plan(plan: Plan, out_dir: str | Path, *, animation: bool = True, fps: 
     final = Path(out_dir)
     try:
         with folders.building(final, replaces(final), stale=RESULT_FILES) as out:
-            return _write_plan_files(plan, out, final, animation, fps, beam_best, progress, frames)
+            return _write_plan_files(plan, out, final, animation, fps, beam_best, progress, frames, pictures)
     finally:
         folders.release(final)
 
 
-def _write_plan_files(plan: Plan, out: Path, final: Path, animation: bool, fps: int, beam_best, progress, frames=None):
+def _write_plan_files(plan: Plan, out: Path, final: Path, animation: bool, fps: int, beam_best, progress, frames=None,
+                      pictures=None):
     traj = plan.trajectory
     record = plan_record(plan, beam_best)
     joint = None if plan_one_leg(plan) is not None else plan_commands(plan)  # None: the one-leg files
@@ -324,7 +326,8 @@ def _write_plan_files(plan: Plan, out: Path, final: Path, animation: bool, fps: 
                                              format_coordinates_csv(plan.legs, traj.x, traj.y, traj.theta,
                                                                     record["gait_states"], joint, plan.problem.n_cirri))
         paths["analysis"] = io.write_json(out / "analysis.json", analyze_plan(plan))
-        draw_plan(plan, out, animation=animation, fps=fps, progress=progress, written=paths, frames=frames)
+        draw_plan(plan, out, animation=animation, fps=fps, progress=progress, written=paths, frames=frames,
+                  pictures=pictures)
     except KeyboardInterrupt:
         done = {path.name for path in paths.values()}
         kept = [name for name in planned if name in done]
@@ -337,10 +340,11 @@ def _write_plan_files(plan: Plan, out: Path, final: Path, animation: bool, fps: 
 
 
 def draw_plan(plan: Plan, out: Path, *, animation: bool = True, fps: int = 10, progress=None,
-              written: dict | None = None, frames=None) -> dict[str, Path]:
+              written: dict | None = None, frames=None, pictures=None) -> dict[str, Path]:
     """The pictures of a plan: trajectory, gait diagram and (optionally) the animation, added to
     ``written`` (and returned) one by one, so an interrupted caller knows which exist; all three
-    show the steps ``frames`` (default: all, or the last 200 of a longer walk)."""
+    show the steps ``frames`` (default: all, or the last 200 of a longer walk). ``pictures`` (a
+    :class:`~gait_search.picture_worker.PictureWorker`) draws the first two where it can."""
     from walker import render
     from walker.commands import simulate_commands
 
@@ -352,10 +356,16 @@ def draw_plan(plan: Plan, out: Path, *, animation: bool = True, fps: int = 10, p
     else:
         drawn = {"commands": commands_as_lists(plan.commands, problem.n_cirri)}
     title = result_title(plan.planner, len(plan.legs), plan.distance_x, problem.geometry.name, problem.rules.max_legs)
-    paths["trajectory"] = render.save_trajectory_png(states, problem.geometry, out / "trajectory.png",
-                                                     title=title, frames=frames, **drawn)
-    paths["gait_diagram"] = render.save_gait_diagram(plan.trajectory.modes, out / "gait_diagram.png",
-                                                     geometry=problem.geometry, title=title, frames=frames, **drawn)
+    stills = {"trajectory": ("trajectory_figure", (states, problem.geometry), dict(title=title, frames=frames, **drawn)),
+              "gait_diagram": ("gait_diagram_figure", (plan.trajectory.modes,),
+                               dict(geometry=problem.geometry, title=title, frames=frames, **drawn))}
+    drawn_elsewhere = pictures.receive() if pictures is not None and pictures.send(stills) else None
+    for name, (function, args, options) in stills.items():
+        path = out / f"{name}.png"
+        if drawn_elsewhere is not None:
+            paths[name] = io.write_bytes(path, drawn_elsewhere[name])
+        else:
+            paths[name] = render.canvas.save_figure(getattr(render.figures, function)(*args, **options), path)
     if animation:
         paths["animation"] = render.save_animation(states, problem.geometry, out / "animation.gif", fps=fps,
                                                    title=title, progress=progress, frames=frames, **drawn)

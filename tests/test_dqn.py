@@ -435,8 +435,12 @@ def test_every_option_is_honoured_at_every_cap_and_the_folder_names_the_real_epi
     assert meta["config"]["hidden"] == [128, 128] and meta["config"]["eval_every"] == 10
     assert meta["config"]["max_steps"] == 2 and meta["episodes_done"] == 200
     assert (run / "training.csv").read_text().count("\n") == 201
-    assert DQNConfig.for_max_legs(14).hidden == (256, 256) and DQNConfig.for_max_legs(1) == DQNConfig()
-    assert DQNConfig.for_max_legs(14, episodes=500, hidden=(128, 128)).episodes == 500
+    from gait_search.dqn.config import head_name
+
+    branching, flat = head_name(GaitRules(max_legs=14)), head_name(GaitRules())
+    assert (flat, branching) == ("flat", "branching")
+    assert DQNConfig.for_head(branching).hidden == (256, 256) and DQNConfig.for_head(flat) == DQNConfig()
+    assert DQNConfig.for_head(branching, episodes=500, hidden=(128, 128)).episodes == 500
 
 
 @pytest.mark.parametrize("argv", [

@@ -83,18 +83,19 @@ def test_every_picture_of_a_result_carries_that_title(tmp_path, monkeypatch):
     from walker import render
 
     titles = {}
-    for name in ("save_trajectory_png", "save_gait_diagram", "save_animation"):
-        real = getattr(render, name)
+    for module, name in ((render.figures, "trajectory_figure"), (render.figures, "gait_diagram_figure"),
+                         (render, "save_animation")):
+        real = getattr(module, name)
 
         def spy(*args, _real=real, _name=name, **kwargs):
             titles[_name] = kwargs["title"]
             return _real(*args, **kwargs)
 
-        monkeypatch.setattr(render, name, spy)
+        monkeypatch.setattr(module, name, spy)
     problem = Problem(ring_geometry(), Problem.make(4).params, GaitRules(max_legs=3), 4)
     plan = execute(problem, "beam", {}, parse_commands("1+2,3,0,4+5", 9), 0, 0.0)
     write_plan(plan, tmp_path / "run", animation=True, fps=5)
-    assert set(titles) == {"save_trajectory_png", "save_gait_diagram", "save_animation"}
+    assert set(titles) == {"trajectory_figure", "gait_diagram_figure", "save_animation"}
     assert all(t.startswith("beam on ring9, up to 3 cirri per step: 4 steps") for t in titles.values()), titles
 
 

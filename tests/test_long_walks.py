@@ -292,15 +292,35 @@ def test_figures_draw_the_window_they_are_given(tmp_path):
 
 @pytest.mark.slow
 def test_a_long_greedy_walk_with_its_pictures_stays_small_in_memory(tmp_path):
-    from benchmarks.bench_horizon import CHILD  # walker, reporting its own peak (VmHWM) as it exits
+    from benchmarks.bench_horizon import CHILD, peak_bytes  # walker, reporting its peak (VmHWM) as it exits
 
     out, peak = tmp_path / "g", tmp_path / "peak_kb"
     child = subprocess.run([sys.executable, "-c", CHILD, str(peak), "greedy", "--steps", "20000", "--out", str(out)],
                            cwd=ROOT, capture_output=True, text=True)
     assert child.returncode == 0, child.stderr
-    assert int(peak.read_text()) * 1024 < 2**30  # bytes; a GIF of every frame would need ~6 GB
+    assert peak_bytes(peak) < 2**30  # its own and its picture processes'; a GIF of every frame would need ~6 GB
     result = json.loads((out / "result.json").read_text())
     assert result["steps"] == 20000 and len(result["x"]) == 20001
+
+
+def test_the_horizon_benchmark_times_the_checkout_it_is_given(tmp_path, monkeypatch):
+    """``bench_horizon --code OTHER`` must run OTHER's code even when started from this checkout
+    (``python -c`` puts the working folder first on ``sys.path``)."""
+    from benchmarks.bench_horizon import walker
+
+    fake = tmp_path / "other" / "gait_search" / "cli"
+    fake.mkdir(parents=True)
+    (fake.parent / "__init__.py").write_text("")
+    (fake / "__init__.py").write_text(
+        "import json, sys\n"
+        "def main(argv):\n"
+        "    out = argv[argv.index('--out') + 1]\n"
+        "    import os; os.makedirs(out, exist_ok=True)\n"
+        "    open(os.path.join(out, 'result.json'), 'w').write(json.dumps({'code': __file__}))\n"
+        "    return 0\n")
+    monkeypatch.chdir(ROOT)
+    run = walker(["mcts"], tmp_path / "runs" / "out", code=tmp_path / "other")
+    assert run["result"]["code"] == str(fake / "__init__.py")
 
 
 # -- the first run says it compiles ----------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import assert_one_line_error
+from conftest import assert_one_line_error, run_python
 
 FOUR = "{ a [0, 0] }\n{ b [10, 0] }\n{ c [0, 10] }\n{ d [10, 10] }\n"
 
@@ -163,6 +163,43 @@ def test_unhandled_ctrl_c_prints_one_line(cli, monkeypatch):
     assert reached, "the interrupt was not raised inside the simulation"
     assert rc == 130 and out == "" and err.startswith("walker: interrupted") and err.count("\n") == 1
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("phase", ["building the commands", "parsing the options"])
+def test_ctrl_c_before_the_command_runs_prints_one_line(cli, monkeypatch, phase):
+    """typer turns a Ctrl-C while it parses into a silent exit 130; walker says it was interrupted."""
+    import typer
+
+    reached = []
+
+    def boom(*a, **k):
+        reached.append(True)
+        raise KeyboardInterrupt
+
+    if phase == "building the commands":
+        monkeypatch.setattr(typer.main, "get_command", boom)
+    else:
+        monkeypatch.setattr(typer._click.core.Command, "make_context", boom)
+    rc, out, err = cli("simulate", "--legs", "1")
+    assert reached
+    assert rc == 130 and out == "" and err.startswith("walker: interrupted: ") and err.count("\n") == 1
+
+
+def test_ctrl_c_while_the_command_line_loads_prints_one_line():
+    """The console script (``gait_search.entry_point``) imports the command line inside a guard."""
+    code = """
+import sys
+class Interrupting:  # a Ctrl-C while typer and the commands are imported
+    def find_spec(self, name, path=None, target=None):
+        if name == "typer":
+            raise KeyboardInterrupt
+sys.meta_path.insert(0, Interrupting())
+from gait_search.entry_point import main
+sys.exit(main(["simulate", "--legs", "1"]))
+"""
+    done = run_python(code)
+    assert done.returncode == 130 and done.stdout == ""
+    assert done.stderr == "walker: interrupted: nothing had been saved yet\n"
 
 
 # -- render -----------------------------------------------------------------------------------------

@@ -45,7 +45,7 @@ def pyproject() -> dict:
 def test_distribution_name_and_entry_point():
     project = pyproject()["project"]
     assert project["name"] == DIST_NAME
-    assert project["scripts"] == {"walker": "gait_search.cli:main"}
+    assert project["scripts"] == {"walker": "gait_search.entry_point:main"}
     assert project["license"] == "MIT" and "LICENSE" in project["license-files"]
     docs = " ".join(project["optional-dependencies"]["docs"])
     for package in ("mkdocs", "mkdocs-material", "mkdocstrings-python"):
@@ -168,7 +168,7 @@ def test_wheel_and_sdist_contents(dists):
         entry_points = whl.read(f"{info}/entry_points.txt").decode()
     assert f"Name: {DIST_NAME}\n" in metadata and f"Version: {version}\n" in metadata
     assert "License-Expression: MIT" in metadata
-    assert re.search(r"^walker\s*=\s*gait_search\.cli:main$", entry_points, re.M)
+    assert re.search(r"^walker\s*=\s*gait_search\.entry_point:main$", entry_points, re.M)
     assert f"{info}/licenses/LICENSE" in names
     data = _data_files()
     assert "walker/data/larson14.txt" in data and any(n.endswith(".npz") for n in data)

@@ -14,6 +14,7 @@ import json
 import os
 import tempfile
 from contextlib import contextmanager
+from io import BytesIO
 from pathlib import Path
 
 import numpy as np
@@ -105,10 +106,21 @@ def save_figure(fig, path: str | Path, dpi: float | None = None) -> Path:
     kind = path.suffix.lower()
     if kind not in FIGURE_SUFFIXES:
         raise WalkerInputError(f"{path}: a figure is a {', '.join(FIGURE_SUFFIXES)} file")
+    return write_bytes(path, figure_bytes(fig, kind, dpi))
+
+
+def figure_bytes(fig, kind: str = ".png", dpi: float | None = None) -> bytes:
+    """The bytes :func:`save_figure` writes for ``fig`` as a ``kind`` file (``.png``, ``.svg``, ``.pdf``)."""
+    buffer = BytesIO()
+    fig.savefig(buffer, format=kind[1:], dpi=dpi if dpi is not None else "figure",
+                metadata={"Software": None} if kind == ".png" else None)
+    return buffer.getvalue()
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=kind[1:], dpi=dpi if dpi is not None else "figure",
-                    metadata={"Software": None} if kind == ".png" else None)
-    return path
+        tmp.write_bytes(data)
+    return Path(path)
 
 
 def dumps_json(obj) -> str:

@@ -62,23 +62,29 @@ class _Interrupted(Exception):
 
 
 def _report_interrupts(command) -> None:
-    """Wrap every command's callback so an unhandled Ctrl-C reaches :func:`main` as ``_Interrupted``."""
+    """Make an unhandled Ctrl-C reach :func:`main` as ``_Interrupted``, from every command's
+    callback and from the parsing of its options (where typer would return a silent 130)."""
+    for sub in (command, *getattr(command, "commands", {}).values()):
+        if sub.callback is not None:
+            sub.callback = _reporting(sub.callback)
+        sub.make_context = _reporting(sub.make_context)
+
+
+def _reporting(function):
     import functools
 
-    for sub in getattr(command, "commands", {}).values():
-        callback = sub.callback
-        if callback is None or getattr(callback, "_reports_interrupts", False):
-            continue
+    if getattr(function, "_reports_interrupts", False):
+        return function
 
-        @functools.wraps(callback)
-        def wrapped(*args, _callback=callback, **kwargs):
-            try:
-                return _callback(*args, **kwargs)
-            except KeyboardInterrupt:
-                raise _Interrupted() from None
+    @functools.wraps(function)
+    def reporting(*args, **kwargs):
+        try:
+            return function(*args, **kwargs)
+        except KeyboardInterrupt:
+            raise _Interrupted() from None
 
-        wrapped._reports_interrupts = True
-        sub.callback = wrapped
+    reporting._reports_interrupts = True
+    return reporting
 
 
 def _hide_flag_metavars() -> None:
@@ -115,9 +121,9 @@ def _run(argv) -> int:
 
     announce_compiles()  # one line before a cold cache's first compile, in every command
     _hide_flag_metavars()
-    command = typer.main.get_command(app)
-    _report_interrupts(command)
     try:
+        command = typer.main.get_command(app)
+        _report_interrupts(command)
         rv = command.main(args=argv, prog_name="walker", standalone_mode=False)
     except _clickexc.NoArgsIsHelpError:  # "walker" alone: typer has printed the help
         return 2

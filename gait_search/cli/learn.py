@@ -2,8 +2,8 @@
 
 The options of ``train-dqn`` are the fields of :class:`gait_search.dqn.DQNConfig`: their defaults
 and help text come from there, and so does their validation (building the config checks it).
-Five settings have other defaults with ``--max-legs K > 1`` (``SEVERAL_LEGS_DEFAULTS``); those
-options default to "not given", so an option given explicitly is always honoured.
+Five settings have other defaults for the branching head, ``--max-legs K > 1`` (``HEAD_DEFAULTS``);
+those options default to "not given", so an option given explicitly is always honoured.
 Torch and the trainer load inside the commands only (``gait_search.dqn.config`` is torch-free), so
 ``walker --help`` stays fast and torch-free.
 """
@@ -16,7 +16,7 @@ import typer
 from gait_search.cli import app
 from gait_search.cli.common import physics_options, rules_options
 from gait_search.cli.search import summary, write_plan_folder
-from gait_search.dqn.config import SEVERAL_LEGS_DEFAULTS, DQNConfig, option
+from gait_search.dqn.config import BRANCHING_HEAD, HEAD_DEFAULTS, DQNConfig, head_name, option
 from gait_search.setting_fields import help_of
 
 _L = "Learning"
@@ -27,9 +27,9 @@ _DEFAULT = DQNConfig()
 def _setting(name: str, panel: str = _L, *decls: str, note: str = ""):
     """The typer option of DQN setting ``name`` (its help text from :class:`DQNConfig`; a setting whose
     default depends on ``--max-legs`` states both defaults)."""
-    if name in SEVERAL_LEGS_DEFAULTS and not note:
+    if name in HEAD_DEFAULTS[BRANCHING_HEAD] and not note:
         note = f" \\[default: {_shown(getattr(_DEFAULT, name))}; with --max-legs > 1: " \
-               f"{_shown(SEVERAL_LEGS_DEFAULTS[name])}]"
+               f"{_shown(HEAD_DEFAULTS[BRANCHING_HEAD][name])}]"
     return typer.Option(*(decls or (option(name),)), help=help_of(DQNConfig, name) + note, rich_help_panel=panel)
 
 
@@ -75,7 +75,7 @@ def _write_rollout(model, out: Path, steps: int, seed, animation: bool, fps: int
 def train_dqn_command(
     episodes: Annotated[Optional[int], _setting(
         "episodes", _R, note=f" \\[default: {_DEFAULT.episodes}; with --max-legs > 1: "
-                             f"{SEVERAL_LEGS_DEFAULTS['episodes']}; with --resume: the checkpoint's]")] = None,
+                             f"{HEAD_DEFAULTS[BRANCHING_HEAD]['episodes']}; with --resume: the checkpoint's]")] = None,
     max_steps: Annotated[Optional[int], _setting("max_steps", _R)] = None,
     seed: Annotated[int, typer.Option(help="Seed of torch, the envs, exploration and replay (same seed, same "
                                            "model and files).", rich_help_panel=_R)] = 0,
@@ -141,8 +141,8 @@ def train_dqn_command(
     check_seed(seed)
     given = {"episodes": episodes, "max_steps": max_steps, "eval_every": eval_every,
              "hidden": None if hidden is None else _hidden(hidden), "epsilon_decay_episodes": epsilon_decay_episodes}
-    config = DQNConfig.for_max_legs(  # checks every option, also with --resume (where the checkpoint's are used)
-        rules.max_legs, **{k: v for k, v in given.items() if v is not None}, gamma=gamma, learning_rate=lr,
+    config = DQNConfig.for_head(  # checks every option, also with --resume (where the checkpoint's are used)
+        head_name(rules), **{k: v for k, v in given.items() if v is not None}, gamma=gamma, learning_rate=lr,
         learning_rate_end=lr_end, batch_size=batch_size, buffer_size=buffer_size, learning_starts=learning_starts,
         train_every=train_every, n_step=n_step, target_update=target_update, tau=tau, double=double,
         reward_scale=reward_scale, epsilon_start=epsilon_start, epsilon_end=epsilon_end, n_envs=n_envs,

@@ -12,15 +12,16 @@ from gait_search.cli import app
 from gait_search.cli.common import format_seconds, planner_command, settings_options
 
 
-def write_plan_folder(plan, out, animation: bool, fps: int, frames=None) -> None:
+def write_plan_folder(plan, out, animation: bool, fps: int, frames=None, pictures=None) -> None:
     """Write a plan's result folder, with a progress bar while the pictures are drawn (and one
-    line first when they show a window of a long walk)."""
+    line first when they show a window of a long walk); ``pictures``: see :func:`run_planner`."""
     from gait_search.results import write_plan
     from gait_search.cli.progress import progress_bar, window_notice
 
     window_notice(frames, len(plan.legs) + 1)
     with progress_bar("drawing", total=len(plan.legs) + 1) as update:
-        write_plan(plan, out, animation=animation, fps=fps, progress=lambda i, n: update(i, n), frames=frames)
+        write_plan(plan, out, animation=animation, fps=fps, progress=lambda i, n: update(i, n), frames=frames,
+                   pictures=pictures)
 
 
 def summary(plan) -> str:
@@ -36,8 +37,20 @@ def run_planner(planner: registry.Planner, settings, run, geometry, params, rule
     """Plan (progress after ~1 s), write the result folder, print the summary line.
 
     Nothing is created before the plan exists; Ctrl-C at any moment ends with one line on stderr
-    saying what was kept (exit 130).
+    saying what was kept (exit 130). The still pictures are drawn by a second process, started
+    first so that it imports matplotlib while this one loads numba and plans
+    (:mod:`gait_search.picture_worker`).
     """
+    from gait_search.picture_worker import PictureWorker
+
+    pictures = PictureWorker()  # before anything here imports numba
+    try:
+        _plan_and_write(planner, settings, run, geometry, params, rules, pictures)
+    finally:
+        pictures.close()
+
+
+def _plan_and_write(planner: registry.Planner, settings, run, geometry, params, rules, pictures) -> None:
     from gait_search.domain import Problem
     from gait_search.naming import folder_name
     from gait_search.results import WriteInterrupted, prepare_out_dir
@@ -54,7 +67,7 @@ def run_planner(planner: registry.Planner, settings, run, geometry, params, rule
     except KeyboardInterrupt:
         raise interrupted("before the plan was made: nothing was saved") from None
     try:
-        write_plan_folder(plan, out, run.animation, run.fps, run.frames)
+        write_plan_folder(plan, out, run.animation, run.fps, run.frames, pictures)
     except WriteInterrupted as stop:
         missing = ", ".join(stop.missing)
         hint = f"; make the animation with: walker render {out}" if "animation.gif" in stop.missing and \

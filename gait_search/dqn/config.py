@@ -1,8 +1,9 @@
 """The DQN's hyperparameters: one frozen dataclass, the defaults of ``walker train-dqn`` (no torch here).
 
 The same settings train both heads (:mod:`gait_search.dqn.heads`); five of them have other
-defaults for commands of several legs, :data:`SEVERAL_LEGS_DEFAULTS`, which
-:meth:`DQNConfig.for_max_legs` applies under whatever is given explicitly.
+defaults for the branching head, :data:`HEAD_DEFAULTS`, which :meth:`DQNConfig.for_head` applies
+under whatever is given explicitly. :func:`head_name` is the one place where the learner looks at
+the leg cap: it names the head that learns commands under ``rules``.
 
 Every field is made with :func:`gait_search.setting_fields.setting`; its help text is the ``--help`` of
 the ``walker train-dqn`` option of the same name (``learning_rate`` is ``--lr``), and
@@ -32,14 +33,23 @@ _NOT_NEGATIVE = ("grad_clip", "penalty", "random_heading")
 # The defaults that differ for commands of several legs (max_legs > 1, the branching head), tuned by
 # benchmarks/bench_branching_dqn.py (37.32 +- 0.21 of the 38.196 joint optimum over 100 steps, seeds
 # 0-2, in about 19 s): shorter training of a wider torso, faster exploration decay.
-SEVERAL_LEGS_DEFAULTS = {"episodes": 200, "max_steps": 100, "epsilon_decay_episodes": 120, "eval_every": 8,
-                         "hidden": (256, 256)}
+FLAT_HEAD, BRANCHING_HEAD = "flat", "branching"  # the heads' names (gait_search.dqn.heads), as model files record them
+HEAD_DEFAULTS = {FLAT_HEAD: {},
+                 BRANCHING_HEAD: {"episodes": 200, "max_steps": 100, "epsilon_decay_episodes": 120, "eval_every": 8,
+                                  "hidden": (256, 256)}}
+
+
+def head_name(rules) -> str:
+    """The head that learns commands under ``rules``: flat Q over the one-leg commands, or one
+    branch per leg when a command may hold several."""
+    return FLAT_HEAD if rules.max_legs == 1 else BRANCHING_HEAD
 
 
 @dataclass(frozen=True)
 class DQNConfig:
-    """Every hyperparameter of the DQN trainer (defaults: what ``walker train-dqn`` uses; with
-    ``--max-legs K > 1`` :data:`SEVERAL_LEGS_DEFAULTS` replace five of them, see :meth:`for_max_legs`).
+    """Every hyperparameter of the DQN trainer (defaults: what ``walker train-dqn`` uses for the flat
+    head; for the branching head, ``--max-legs K > 1``, :data:`HEAD_DEFAULTS` replace five of them,
+    see :meth:`for_head`).
 
     The head (flat Q over one-leg commands, or one branch per leg for several) follows the
     problem's ``rules.max_legs``; the settings below mean the same for both, except where a
@@ -160,10 +170,10 @@ class DQNConfig:
                 raise WalkerInputError(f"{option(name)} must be >= 0, not {v!r}")
 
     @classmethod
-    def for_max_legs(cls, max_legs: int, **settings) -> "DQNConfig":
-        """The config for commands of up to ``max_legs`` legs: ``settings`` as given, the others at
-        their defaults for that cap (:data:`SEVERAL_LEGS_DEFAULTS` when ``max_legs > 1``)."""
-        return cls(**{**(SEVERAL_LEGS_DEFAULTS if max_legs > 1 else {}), **settings})
+    def for_head(cls, head: str, **settings) -> "DQNConfig":
+        """The config for training ``head`` (:func:`head_name`): ``settings`` as given, the others at
+        that head's defaults (:data:`HEAD_DEFAULTS`)."""
+        return cls(**{**HEAD_DEFAULTS[head], **settings})
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -32,6 +32,7 @@ from walker.env.core import OneLegActions
 from walker.env.kernels import best_commands_rows
 from walker.layout import OBS_MODES, OBS_PREVIOUS, obs_slice
 from walker.rules import NO_LEGAL_COMMAND
+from gait_search.dqn.config import BRANCHING_HEAD, FLAT_HEAD, head_name
 from gait_search.dqn.network import BranchingQNetwork, QNetwork, masked_greedy, td_targets
 
 TOGGLE = 1  # a branch's output 1: toggle the cirrus; output 0: leave it
@@ -40,7 +41,7 @@ TOGGLE = 1  # a branch's output 1: toggle the cirrus; output 0: leave it
 class FlatHead:
     """One Q-value per action of the one-leg action space (see the module docstring)."""
 
-    name = "flat"
+    name = FLAT_HEAD
 
     def __init__(self, n_cirri: int, n_actions: int, rules, masked: bool):
         self.n, self.n_actions, self.rules, self.masked = n_cirri, n_actions, rules, masked
@@ -88,7 +89,7 @@ class FlatHead:
 class BranchingHead:
     """One two-output branch per leg, over command bitmasks (see the module docstring)."""
 
-    name = "branching"
+    name = BRANCHING_HEAD
 
     def __init__(self, n_cirri: int, rules, masked: bool):
         self.n, self.rules, self.masked = n_cirri, rules, masked
@@ -149,9 +150,8 @@ def toggle_advantages(q: torch.Tensor) -> np.ndarray:
 
 
 def head_for(rules, n_cirri: int, n_actions: int, masked: bool) -> FlatHead | BranchingHead:
-    """The head for ``rules``: flat over one-leg commands, branching when a command may hold several
-    legs (the one place where the learner looks at ``max_legs``). ``n_actions``: the flat head's
-    outputs (the env's ``Discrete`` size)."""
-    if rules.max_legs == 1:
+    """The head :func:`~gait_search.dqn.config.head_name` names for ``rules``. ``n_actions``: the
+    flat head's outputs (the env's ``Discrete`` size)."""
+    if head_name(rules) == FlatHead.name:
         return FlatHead(n_cirri, n_actions, rules, masked)
     return BranchingHead(n_cirri, rules, masked)

@@ -177,6 +177,15 @@ def save_figure(fig, path) -> Path:
     return Path(path)
 
 
+def png_bytes(fig) -> bytes:
+    """The PNG :func:`save_figure` would write for ``fig`` (at :data:`DPI`), and free it."""
+    from walker.io import figure_bytes
+
+    data = figure_bytes(fig, ".png", DPI)
+    fig.clear()
+    return data
+
+
 def trail_box(lo, hi, ax, size):
     """Limits ``(xmin, xmax, ymin, ymax)`` holding ``[lo, hi]`` at equal scale in axes ``ax``."""
     lo = np.asarray(lo, dtype=np.float64)

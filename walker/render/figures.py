@@ -32,7 +32,12 @@ GAIT_LEFT_POSITIONS = 0.45  # inches more on the left when the row labels carry 
 LAYOUT_SIZE = (900, 520)  # pixels (W, H)
 
 
-def save_trajectory_png(states, geometry, path, *, legs=None, commands=None, title=None, frames=None) -> Path:
+def save_trajectory_png(states, geometry, path, **options) -> Path:
+    """Write :func:`trajectory_figure` of ``states`` to ``path`` (``*.png``, ``.svg`` or ``.pdf``)."""
+    return save_figure(trajectory_figure(states, geometry, **options), path)
+
+
+def trajectory_figure(states, geometry, *, legs=None, commands=None, title=None, frames=None):
     """The centre's trail over the gait, at its own zoomed scale, with distance, x and heading vs step.
 
     Top: ``(x - x0, y - y0)`` at equal scale, start and end marked, ``distance_x`` annotated.
@@ -97,7 +102,7 @@ def save_trajectory_png(states, geometry, path, *, legs=None, commands=None, tit
         (f", {commands}" if commands else "")
     # the title (a planner's) already names the steps; without one, the subtitle does
     fig.suptitle(f"{title}\n{sub}" if title else f"{T} steps; {sub}", fontsize=11)
-    return save_figure(fig, path)
+    return fig
 
 
 def _check_modes(modes) -> np.ndarray:
@@ -126,13 +131,17 @@ def gait_rows(n: int, geometry=None, order: str | None = None) -> np.ndarray:
     return np.lexsort((np.arange(n), -np.asarray(geometry.bases[:, 0], dtype=np.float64)))
 
 
-def save_gait_diagram(modes, path, *, legs=None, commands=None, names: Sequence[str] | None = None, title=None, geometry=None,
-                      order: str | None = None, frames=None) -> Path:
+def save_gait_diagram(modes, path, **options) -> Path:
+    """Write :func:`gait_diagram_figure` of ``modes`` to ``path`` (``*.png``, ``.svg`` or ``.pdf``)."""
+    return save_figure(gait_diagram_figure(modes, **options), path)
+
+
+def gait_diagram_figure(modes, *, legs=None, commands=None, names: Sequence[str] | None = None, title=None,
+                        geometry=None, order: str | None = None, frames=None):
     """The gait diagram: one row per cirrus, a bar while it is attached (stance).
 
     Args:
         modes: (T+1, N) 0/1 modes; column t is the state after step t, drawn over [t - 0.5, t + 0.5].
-        path: ``*.png`` (or ``.svg``/``.pdf``).
         legs: (T,) 1-based commanded legs (0 = none): step t's command is marked by a red tick on
             the row of that leg at x = t - 0.5, the boundary where the toggle took effect.
         commands: instead of ``legs``, joint commands (a list per step of 1-based legs): every
@@ -210,7 +219,7 @@ def save_gait_diagram(modes, path, *, legs=None, commands=None, names: Sequence[
               borderaxespad=0.2)
     if title:
         fig.text(0.5, 1 - 0.08 / height, title, ha="center", va="top", fontsize=10)
-    return save_figure(fig, path)
+    return fig
 
 
 def save_layout_figure(geometry, path, *, title=None) -> Path:
