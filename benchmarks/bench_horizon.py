@@ -24,7 +24,8 @@ processes that draw its still pictures: :func:`peak_bytes`).
   --no-animation`` of each checkout, runs alternating (:func:`warm_runs`): a minute.
 * ``heading``: why greedy walks less far on long walks: the best 100-step gait's cycle repeated for
   10,000 steps (``walker simulate``'s kernel) turns the cell; greedy's distance per step and final
-  heading at 2,000 and 10,000 steps (``walker greedy --no-animation``).
+  heading at 2,000 and 10,000 steps (``walker greedy --no-animation``, and in closed loop with
+  ``--p-switch 0.8``).
 
 The full run (100,000 steps) takes about half an hour on a 2-core machine; ``--sizes 200,1000,2000``
 is a quick look.
@@ -220,11 +221,12 @@ def heading(base: Path) -> None:
     x, theta = states[:, CX], states[:, THETA]
     rows = [["best 100-step gait's cycle, repeated", f"{len(legs):,}", f"{(x[1000] - x[0]) / 1000:.4f}",
              f"{(x[-1] - x[0]) / len(legs):.4f}", f"{theta[1000]:.3f} rad", f"{theta[-1]:.3f} rad"]]
-    for steps in (2000, 10_000):
-        run = walker(["greedy", "--steps", str(steps), "--no-animation"], base / f"greedy{steps}")
-        r = run["result"]
-        rows.append(["walker greedy", f"{steps:,}", f"{(r['x'][1000] - r['x'][0]) / 1000:.4f}",
-                     f"{r['distance_x'] / steps:.4f}", f"{r['theta'][1000]:.3f} rad", f"{r['theta'][-1]:.3f} rad"])
+    for extra in ([], ["--p-switch", "0.8"]):  # and in closed loop, re-planning a window after failed toggles
+        for steps in (2000, 10_000):
+            run = walker(["greedy", "--steps", str(steps), "--no-animation", *extra], base / f"greedy{steps}")
+            r = run["result"]
+            rows.append([" ".join(["walker greedy", *extra]), f"{steps:,}", f"{(r['x'][1000] - r['x'][0]) / 1000:.4f}",
+                         f"{r['distance_x'] / steps:.4f}", f"{r['theta'][1000]:.3f} rad", f"{r['theta'][-1]:.3f} rad"])
     print("the heading on long walks\n")
     print(table(["walk", "steps", "x per step, first 1,000", "x per step, all", "heading at 1,000", "heading at the end"],
                 rows))

@@ -147,14 +147,16 @@ def heading_weight(best, x_start, t_start, t, steps):
 
 
 @njit(cache=True)
-def beam_steps(states, prev, n_beams, t_from, t_to, steps, lookahead, random_ties, prm, min_attached, no_repeat,
-               max_legs, allow_empty, n_random, binom, rng, scratch, child_cmd, child_score, next_states, parents,
-               commands, cand_parent, cand_cmd, scores, perm, x_start, t_start):
+def beam_steps(states, prev, n_beams, t_from, t_to, steps, walk_steps, lookahead, random_ties, prm, min_attached,
+               no_repeat, max_legs, allow_empty, n_random, binom, rng, scratch, child_cmd, child_score, next_states,
+               parents, commands, cand_parent, cand_cmd, scores, perm, x_start, t_start):
     """Steps ``t_from .. t_to - 1`` of a beam over a horizon of ``steps``: at each, every kept row of
     ``states`` (``prev``: their last commands) is extended by each of its children, and the
     ``width`` best (``width`` = rows of ``states``) are kept, best first; ``parents[t]`` and
     ``commands[t]`` (W,) record where each survivor came from. Children are ranked by x one step on
-    plus the committed gain of ``min(lookahead, steps - t - 1)`` more steps.
+    plus the committed gain of ``min(lookahead, steps - t - 1)`` more steps, and by their heading
+    (:func:`heading_weight`) as far as the whole walk, of ``walk_steps``, goes on (a closed loop's
+    re-plan window ends before the walk does).
 
     Several steps per call, because calling a kernel with this many arguments costs about as much
     as a greedy step. Returns (the beam count, the steps done: ``t_to``, or the step where no
@@ -163,7 +165,8 @@ def beam_steps(states, prev, n_beams, t_from, t_to, steps, lookahead, random_tie
     for t in range(t_from, t_to):
         horizon = max(0, min(lookahead, steps - t - 1))
         kept, cand_parent, cand_cmd, scores, perm = _beam_step(
-            states, prev, n_beams, horizon, heading_weight(states[0], x_start, t_start, t, steps), random_ties, prm, min_attached, no_repeat, max_legs, allow_empty,
+            states, prev, n_beams, horizon, heading_weight(states[0], x_start, t_start, t, walk_steps), random_ties, prm,
+            min_attached, no_repeat, max_legs, allow_empty,
             n_random, binom, rng, scratch, child_cmd, child_score, next_states, parents[t], commands[t], cand_parent,
             cand_cmd, scores, perm)
         if kept == 0:
@@ -182,11 +185,14 @@ def _best_sequence(choices, parents, t0: int, done: int) -> np.ndarray:
     return seq
 
 
-def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, progress=None, start=None):
+def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng, progress=None, start=None,
+            walk_steps=None):
     """Run the beam; returns (commands, interrupted). Ctrl-C keeps the best partial sequence.
 
     ``start = (state, previous command, commands done, kernel params)`` searches the rest of the
     horizon from there (the closed loop's re-plans); by default, the whole horizon from the start.
+    ``walk_steps``: the whole walk's horizon, when ``problem`` is a re-plan window of it (the
+    heading is valued as far as the walk goes on, not the window).
     """
     n, rules = problem.n_cirri, problem.rules
     s0, prev0, t0, prm = start or (problem.initial_state(), problem.previous_command, 0, problem.kernel_params())
@@ -207,7 +213,8 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
         while done < problem.steps:
             started = time.perf_counter()
             n_beams, reached, cand_parent, cand_cmd, cand_score, perm = beam_steps(
-                states, prev, n_beams, done, min(problem.steps, done + chunk), problem.steps, lookahead, random_ties,
+                states, prev, n_beams, done, min(problem.steps, done + chunk), problem.steps,
+                problem.steps if walk_steps is None else walk_steps, lookahead, random_ties,
                 prm, *rules.kernel_args, RANDOM_CHILDREN, binom, rng, scratch, child_cmd, child_score, next_states,
                 parents, commands, cand_parent, cand_cmd, cand_score, perm, s0[CX], t0)
             stuck = reached < min(problem.steps, done + chunk)
@@ -232,7 +239,7 @@ def _plan(problem, name, settings, width, lookahead, random_ties, seed, progress
         model, execute_planned, execute_real = executors(problem, seed)
         commands, interrupted, extras["replans"] = closed_loop(
             problem, lambda state, prev, t: _search(replan_problem(problem, t), width, lookahead, random_ties, rng,
-                                                    None, (state, prev, t, model)),
+                                                    None, (state, prev, t, model), problem.steps),
             execute_planned, execute_real, progress)
     elapsed = time.perf_counter() - t0
     return execute(problem, name, settings, commands, seed, elapsed, {"interrupted": interrupted, **extras})

@@ -30,6 +30,9 @@ STILL_FIGURES = ("trajectory_figure", "gait_diagram_figure")  # what the child m
 # the same second at any horizon, while copying the arrays costs time and memory in proportion: a longer
 # walk takes tens of seconds and draws its pictures itself, with no copy.
 MAX_JOB_BYTES = 16 * 2**20
+# How long the command waits for the pictures before drawing them itself (they take about a second; a
+# child that takes minutes is stuck, and the command must not be)
+RECEIVE_TIMEOUT_S = 120.0
 PR_SET_PDEATHSIG = 1  # linux/prctl.h: the signal a process gets when its parent dies
 
 
@@ -66,19 +69,22 @@ class PictureWorker:
         try:
             self._conn.send(figures)
             return True
-        except (OSError, ValueError):  # the child died; ValueError: the pipe is closed
+        except Exception:  # noqa: BLE001 - the child died, or the arguments do not pickle: draw here
             self.close()
             return False
 
     def receive(self) -> dict[str, bytes] | None:
-        """The PNG bytes of each figure sent, by name, or None where the child did not draw them all."""
+        """The PNG bytes of each figure sent, by name, or None where the child did not draw them all
+        (within :data:`RECEIVE_TIMEOUT_S`)."""
         if self._conn is None:
             return None
         try:
-            return self._conn.recv()
-        except (EOFError, OSError):
-            self.close()
-            return None
+            if self._conn.poll(RECEIVE_TIMEOUT_S):
+                return self._conn.recv()
+        except (EOFError, OSError):  # the child died
+            pass
+        self.close()
+        return None
 
     def close(self) -> None:
         """End the child (at once: it holds nothing that must be finished) and wait for it."""

@@ -192,6 +192,21 @@ def test_greedy_and_beam_hold_the_heading_on_long_walks(width):
     assert abs(plan.trajectory.theta[-1]) < 0.3
 
 
+def test_closed_loop_greedy_holds_the_heading_on_long_walks():
+    """A closed loop's re-plans see a window of REPLAN_WINDOW commands, but value the heading as far as
+    the walk goes on (valued as far as the window, never, greedy at p_switch 0.8 walked 0.2046 per step
+    over 2,000 steps with its heading at 0.46 rad, and 0.131 over 10,000, at 1.55 rad: sideways)."""
+    from gait_search.beam import greedy_plan
+    from gait_search.domain import Problem
+    from walker.params import WalkerParams
+
+    problem = Problem.make(2000, params=dataclasses.replace(WalkerParams(), p_switch=0.8))
+    plan = greedy_plan(problem, seed=0)
+    assert plan.extras["replans"] > 2000 // 100
+    assert plan.distance_x / 2000 >= 0.207
+    assert abs(plan.trajectory.theta[-1]) < 0.3
+
+
 def test_the_heading_is_worth_nothing_within_the_last_steps():
     """Walks of up to STRAIGHT_ON_AFTER steps (every 20- and 100-step result) are ranked by x alone."""
     from gait_search.beam import STRAIGHT_ON_AFTER, heading_weight

@@ -162,3 +162,27 @@ print("|", sorted(drawn), drawn["a"] == drawn["b"])
     done = run_python(code, env=env())
     assert done.returncode == 0, done.stderr
     assert done.stdout == "written once| ['a', 'b'] True\n"
+
+
+def test_a_stuck_worker_is_given_up_and_ended():
+    """A child that does not answer within RECEIVE_TIMEOUT_S (here: stopped) is ended, and the
+    command draws the pictures itself."""
+    code = """
+import json, os, signal, time
+import gait_search.picture_worker as pictures
+pictures.RECEIVE_TIMEOUT_S = 0.5
+worker = pictures.PictureWorker()
+child = worker._process.pid
+os.kill(child, signal.SIGSTOP)
+sent = worker.send({"x": ("gait_diagram_figure", ([[0]],), {})})
+started = time.monotonic()
+answer = worker.receive()
+waited = time.monotonic() - started
+worker.close()
+print(json.dumps({"sent": sent, "answer": answer, "waited": waited, "gone": not os.path.exists(f"/proc/{child}")}))
+"""
+    done = run_python(code, env=env())
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout.splitlines()[-1])
+    assert result["sent"] is True and result["answer"] is None and result["gone"] is True
+    assert 0.4 < result["waited"] < 5.0
