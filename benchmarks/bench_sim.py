@@ -116,14 +116,6 @@ def main() -> None:
         ns = speeds[f"batched B={B}"]
         print(f"batched kernel, B={B:5d}: {1e3 / ns:.2f} M steps/s  ({ns:.0f} ns/step)")
 
-    g = default_geometry()
-    prm = WalkerParams().kernel_vector(g.span)
-    s0 = physics.initial_state(g.bases)
-    T = 1_000_000
-    legs = np.random.default_rng(0).integers(0, g.n_cirri, T)
-    us = np.zeros(T)
-    xyt, modes = np.empty((T + 1, HEADER)), np.empty((T + 1, g.n_cirri), np.uint8)
-
     # snapshots
     w = Walker()
     for leg in (12, 3, 2, 14, 5):
@@ -132,11 +124,11 @@ def main() -> None:
     t_copy = min(timeit.repeat(w.snapshot, number=k, repeat=5)) / k
     snap = w.snapshot()
     t_restore = min(timeit.repeat(lambda: w.restore(snap), number=k, repeat=5)) / k
-    print(f"snapshot (copy of the {s0.size}-float state): {t_copy * 1e6:.2f} us; restore: {t_restore * 1e6:.2f} us")
+    print(f"snapshot (copy of the {snap.size}-float state): {t_copy * 1e6:.2f} us; restore: {t_restore * 1e6:.2f} us")
     t_step = min(timeit.repeat(lambda: w.step(3), number=k, repeat=5)) / k
     print(f"Walker.step from Python (one call, dispatch included): {t_step * 1e6:.2f} us")
     print(f"the study's port: {STUDY_US_PER_STEP:.0f} us/step -> scalar kernel is "
-          f"{STUDY_US_PER_STEP * 1e-6 / (best_of(lambda: physics.rollout_inplace(s0.copy(), legs, us, prm, xyt, modes), 1) / T):.0f}x faster")
+          f"{STUDY_US_PER_STEP * 1e3 / speeds['scalar']:.0f}x faster")
 
     # command-line start-up, in fresh processes (numba cache warm after the first)
     legs20 = "2,3,12,7,9,8,11,1,8,2,7,14,8,1,9,2,11,14,13,9"

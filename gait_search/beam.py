@@ -248,7 +248,7 @@ def _plan(problem, name, settings, width, lookahead, random_ties, seed, progress
 def beam_plan(problem: Problem, config: BeamConfig | None = None, seed: int | None = 0, progress=None) -> Plan:
     """Beam search of ``config.width`` over ``problem.steps`` commands (see module docstring)."""
     config = config or BeamConfig()
-    width = config.resolved_width(problem.rules.max_legs)
+    width = config.resolved_width(problem.rules)
     return _plan(problem, "beam", {"width": width}, width, LAG, True, seed, progress)
 
 

@@ -101,11 +101,12 @@ class BeamConfig:
         if self.width is not None and self.width < 1:
             raise WalkerInputError(f"beam width must be >= 1, not {self.width}")
 
-    def resolved_width(self, max_legs: int) -> int:
-        """The width used under a cap of ``max_legs`` legs per command."""
+    def resolved_width(self, rules) -> int:
+        """The width used under ``rules`` (:class:`walker.gait.GaitRules`): as given, or by default
+        wide for one leg per command and narrow for sets of legs, whose children are far more."""
         if self.width is not None:
             return self.width
-        return BEAM_WIDTH if max_legs <= 1 else JOINT_BEAM_WIDTH
+        return BEAM_WIDTH if rules.one_leg else JOINT_BEAM_WIDTH
 
 
 BEAM_WIDTH, JOINT_BEAM_WIDTH = 1000, 10

@@ -176,12 +176,18 @@ def _draw_into(conn, figure, parent: int) -> None:
 
 
 def _draw(name: str, figure: tuple[str, tuple, dict]) -> tuple[str, bytes]:
+    return name, still_png(figure)
+
+
+def still_png(figure: tuple[str, tuple, dict]) -> bytes:
+    """The PNG of ``figure`` (one of :data:`STILL_FIGURES`, its args and kwargs): what the children
+    draw, and what the command draws itself when they cannot."""
     from walker.render import canvas, figures
 
     function, args, options = figure
     if function not in STILL_FIGURES:
         raise ValueError(f"the picture worker draws only {', '.join(STILL_FIGURES)}, not {function}")
-    return name, canvas.png_bytes(getattr(figures, function)(*args, **options))
+    return canvas.png_bytes(getattr(figures, function)(*args, **options))
 
 
 def _end_with_parent(parent: int) -> None:

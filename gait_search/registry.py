@@ -124,7 +124,7 @@ REGISTRY: dict[str, Planner] = {p.name: p for p in (
             configs.MCTSConfig, "gait_search.mcts.driver:mcts_plan", lambda c, p: f"depth{c.depth}",
             warm_up={"depth": 2, "simulations": 8}),
     Planner("beam", "Beam search (batched physics): the optimality yardstick.",
-            configs.BeamConfig, "gait_search.beam:beam_plan", lambda c, p: f"width{c.resolved_width(p.rules.max_legs)}",
+            configs.BeamConfig, "gait_search.beam:beam_plan", lambda c, p: f"width{c.resolved_width(p.rules)}",
             warm_up={"width": 4}),
     Planner("greedy", "One-step greedy planner.", configs.GreedyConfig, "gait_search.beam:greedy_plan",
             lambda c, p: c.score),

@@ -348,6 +348,8 @@ def draw_plan(plan: Plan, out: Path, *, animation: bool = True, fps: int = 10, p
     from walker import render
     from walker.commands import simulate_commands
 
+    from gait_search.picture_worker import still_png
+
     problem = plan.problem
     paths = {} if written is None else written
     states = simulate_commands(plan.commands, problem.geometry, problem.params, seed=plan.seed)
@@ -360,12 +362,9 @@ def draw_plan(plan: Plan, out: Path, *, animation: bool = True, fps: int = 10, p
               "gait_diagram": ("gait_diagram_figure", (plan.trajectory.modes,),
                                dict(geometry=problem.geometry, title=title, frames=frames, **drawn))}
     drawn_elsewhere = pictures.receive() if pictures is not None and pictures.send(stills) else None
-    for name, (function, args, options) in stills.items():
-        path = out / f"{name}.png"
-        if drawn_elsewhere is not None:
-            paths[name] = io.write_bytes(path, drawn_elsewhere[name])
-        else:
-            paths[name] = render.canvas.save_figure(getattr(render.figures, function)(*args, **options), path)
+    for name, figure in stills.items():
+        data = drawn_elsewhere[name] if drawn_elsewhere is not None else still_png(figure)
+        paths[name] = io.write_bytes(out / f"{name}.png", data)
     if animation:
         paths["animation"] = render.save_animation(states, problem.geometry, out / "animation.gif", fps=fps,
                                                    title=title, progress=progress, frames=frames, **drawn)

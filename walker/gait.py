@@ -92,10 +92,18 @@ class GaitRules:
             raise WalkerInputError(f"allow_empty must be true or false, not {self.allow_empty!r}")
 
     @property
+    def one_leg(self) -> bool:
+        """One leg per command (``max_legs == 1``, the study's problem): the one test of the cap. What
+        follows from it is a choice made here (:attr:`empty_by_default`) or where the cap shapes an
+        interface: the env's action space (``walker.env.core.action_space_for``), the DQN's head and
+        the beam's default width (``gait_search``)."""
+        return self.max_legs == 1
+
+    @property
     def empty_by_default(self) -> bool:
         """``allow_empty``'s default, the one place it is stated: a step may be empty when it may hold
         several legs (no joint state is then a dead end), while one leg per step commands every step."""
-        return self.max_legs > 1
+        return not self.one_leg
 
     @property
     def kernel_args(self) -> tuple:

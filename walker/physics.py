@@ -251,9 +251,10 @@ def advance_committed(s, prm, horizon):
     the caller discards (scoring a child), which saves the copy."""
     if horizon <= 0:
         return 0.0
-    gain = step_inplace(s, NO_LEG, 0.0, prm)
+    none = np.int64(NO_LEG)  # (not the global itself: step_inplace would compile again for the literal -1)
+    gain = step_inplace(s, none, 0.0, prm)
     for _ in range(1, min(horizon, LAG)):
-        gain += step_inplace(s, NO_LEG, 0.0, prm)
+        gain += step_inplace(s, none, 0.0, prm)
     return gain
 
 

@@ -42,7 +42,7 @@ HEAD_DEFAULTS = {FLAT_HEAD: {},
 def head_name(rules) -> str:
     """The head that learns commands under ``rules``: flat Q over the one-leg commands, or one
     branch per leg when a command may hold several."""
-    return FLAT_HEAD if rules.max_legs == 1 else BRANCHING_HEAD
+    return FLAT_HEAD if rules.one_leg else BRANCHING_HEAD
 
 
 @dataclass(frozen=True)

@@ -204,7 +204,7 @@ class Walk:
         """The incumbent's first plan (part of the search: called once the clock runs)."""
         if self.config.plan_completion == "greedy":
             problem, cfg = self.problem, self.cfg
-            one_leg = None if problem.rules.max_legs == 1 else settings_for(problem, self.config, max_legs=1)
+            one_leg = None if problem.rules.one_leg else settings_for(problem, self.config, max_legs=1)
             self.incumbent = Incumbent(problem, self.config.candidates, cfg, one_leg, self.scratch, self.state,
                                        make_rng(self.seed, INCUMBENT_STREAM))
 

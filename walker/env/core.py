@@ -113,7 +113,7 @@ class LegSetActions:
 
 def action_space_for(n: int, rules: GaitRules) -> OneLegActions | LegSetActions:
     """One leg per command: one action per leg (and the empty one); more: a set of legs."""
-    return OneLegActions(n, rules.allow_empty) if rules.max_legs == 1 else LegSetActions(n)
+    return OneLegActions(n, rules.allow_empty) if rules.one_leg else LegSetActions(n)
 
 
 # -- shared set-up ---------------------------------------------------------------------------------
