@@ -18,7 +18,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-WALKER = [sys.executable, "-c", "import sys; from gait_search.cli import main; sys.exit(main(sys.argv[1:]))"]
+# the console script's own entry (its one-line Ctrl-C while loading, its exit without teardown)
+WALKER = [sys.executable, "-c", "import sys; from gait_search.entry_point import main; sys.exit(main(sys.argv[1:]))"]
 
 
 def env() -> dict:

@@ -202,6 +202,40 @@ sys.exit(main(["simulate", "--legs", "1"]))
     assert done.stderr == "walker: interrupted: nothing had been saved yet\n"
 
 
+ENDED_BY_THE_CONSOLE_SCRIPT = """
+import atexit, os, sys
+from gait_search.entry_point import main
+os._exit = lambda status, _exit=os._exit: (sys.stderr.write(f"os._exit({status})\\n"), _exit(status))
+def command(argv):  # stands in for the command line: registers an exit handler, prints, ends
+    atexit.register(lambda: print("the command's own exit handler ran", file=sys.stderr))
+    print("x" * 100_000)  # a pipe, not a terminal: block-buffered, still in the buffer at the end
+    if argv == ["bug"]:
+        raise RuntimeError("a bug")
+    return int(argv[0])
+import gait_search.cli
+gait_search.cli.main = command
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("status", [0, 2, 130])
+def test_the_console_script_ends_without_teardown_and_loses_nothing(status):
+    """After the command returns, the last exit handler flushes both streams and ends the process
+    with the command's status (``os._exit``: no teardown of numba's objects); the command's own
+    exit handlers have run before it."""
+    done = run_python(ENDED_BY_THE_CONSOLE_SCRIPT.replace("sys.argv[1:]", f"[{str(status)!r}]"))
+    assert done.returncode == status
+    assert done.stdout == "x" * 100_000 + "\n"
+    assert done.stderr == f"the command's own exit handler ran\nos._exit({status})\n"
+
+
+def test_an_exception_that_escapes_ends_as_python_ends():
+    done = run_python(ENDED_BY_THE_CONSOLE_SCRIPT.replace("sys.argv[1:]", "['bug']"))
+    assert done.returncode == 1 and done.stdout == "x" * 100_000 + "\n"
+    assert "RuntimeError: a bug" in done.stderr and "os._exit" not in done.stderr
+    assert "the command's own exit handler ran" in done.stderr
+
+
 # -- render -----------------------------------------------------------------------------------------
 
 def test_render_accepts_a_folder_and_refuses_to_overwrite(cli, in_tmp):
