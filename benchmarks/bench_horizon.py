@@ -21,7 +21,10 @@ processes that draw its still pictures: :func:`peak_bytes`).
 * ``first`` (only when asked: ``--only first [--code OTHER_CHECKOUT]``): the first ``walker mcts`` and
   ``walker greedy`` on an empty kernel cache, and the warm ``walker mcts`` (:func:`first_runs`).
 * ``warm`` (only when asked: ``--only warm [--code OTHER_CHECKOUT]``): the warm whole ``walker mcts
-  --no-animation`` of each checkout, runs alternating (:func:`warm_runs`): a minute.
+  --no-animation`` of each checkout, runs alternating (:func:`warm_runs`): a minute. numba imports
+  SciPy, where it is installed, when it loads its first kernel (0.2-0.5 s with the exit); the README's
+  install has none, the test extras do: ``--without-scipy`` runs the children as that install would
+  (a folder first on their path whose ``scipy`` cannot be imported).
 * ``heading``: why greedy walks less far on long walks: the best 100-step gait's cycle repeated for
   10,000 steps (``walker simulate``'s kernel) turns the cell; greedy's distance per step and final
   heading at 2,000 and 10,000 steps (``walker greedy --no-animation``, and in closed loop with
@@ -62,10 +65,21 @@ def peak_bytes(peak_file: Path) -> int:
     return total
 
 
+HIDDEN: list[str] = []  # folders put after the checkout on the children's path (--without-scipy)
+
+
+def hide_scipy(base: Path) -> None:
+    """The children import no SciPy, as in the README's install: a ``scipy`` that raises ImportError."""
+    shadow = base / "without_scipy"
+    (shadow / "scipy").mkdir(parents=True, exist_ok=True)
+    (shadow / "scipy" / "__init__.py").write_text('raise ImportError("hidden by bench_horizon --without-scipy")\n')
+    HIDDEN.append(str(shadow))
+
+
 def walker(args: list[str], out: Path, code: Path = ROOT, cache: Path | None = None) -> dict:
     """Run ``walker ARGS --out OUT`` as a child (the checkout ``code``; numba's cache root ``cache``, by
     default the user's); its result.json, wall time and peak memory."""
-    env = dict(os.environ, PYTHONPATH=str(code) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(code), *HIDDEN, os.environ.get("PYTHONPATH", "")]))
     if cache is not None:
         env["NUMBA_CACHE_DIR"] = str(cache)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -101,16 +115,21 @@ def main() -> None:
     ap.add_argument("--keep", help="keep the result folders here (default: a temporary folder)")
     ap.add_argument("--code", action="append", default=[], help="tables 'first' and 'warm': another checkout to time "
                     "beside this one (repeatable)")
+    ap.add_argument("--without-scipy", action="store_true", help="the children cannot import SciPy (the README's "
+                    "install): numba then skips it")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     only = set(args.only.split(","))
     base = Path(args.keep or tempfile.mkdtemp(prefix="bench_horizon_"))
     base.mkdir(parents=True, exist_ok=True)
+    if args.without_scipy:
+        hide_scipy(base)
     if "first" in only:  # before the warm-up below: each checkout compiles into a cache of its own
         first_runs(base, [ROOT, *map(Path, args.code)])
     if "warm" in only:
         checkouts = [ROOT, *map(Path, args.code)]
-        print("warm walker mcts --no-animation, the user's kernel cache\n")
+        print("warm walker mcts --no-animation, the user's kernel cache" +
+              (", SciPy hidden (the README's install)" if args.without_scipy else "") + "\n")
         print(table(["checkout", f"whole command (n={WARM_RUNS}, alternating)"],
                     [[str(c), w] for c, w in zip(checkouts, warm_runs(base, checkouts, [None] * len(checkouts)))])
               + "\n")

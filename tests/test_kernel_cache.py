@@ -179,3 +179,109 @@ def test_an_edited_physics_helper_reaches_its_callers_in_other_modules_with_no_c
     assert not warm and "data saved" in log  # a new digest: compiled afresh
     assert edited == pytest.approx(gain + 2 * 0.25)  # two committed steps, each 0.25 further
     assert len([p for p in cache.iterdir() if p.name.startswith(kernel_cache.PREFIX)]) == 2
+
+
+# -- two processes on one cache ------------------------------------------------------------------------------
+
+def test_a_process_waits_while_another_holds_the_cache_and_says_so(tmp_path):
+    """While another process holds the digest folder's compile lock, a command neither loads nor
+    compiles a kernel: it says it waits, in one line, and goes on when the lock is free."""
+    import subprocess
+
+    from filelock import FileLock
+
+    from faultkit import WALKER
+
+    root = tmp_path / "cache"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(root)}
+    folder = root / (kernel_cache.PREFIX + kernel_cache.source_digest())
+    folder.mkdir(parents=True)
+    lock = FileLock(str(folder / kernel_cache.COMPILE_LOCK_FILE))
+    lock.acquire()
+    err = tmp_path / "stderr.txt"
+    with open(err, "w") as stderr:
+        child = subprocess.Popen([*WALKER, "simulate", "--legs", "1,2"], cwd=tmp_path, env=env,
+                                 stdout=subprocess.PIPE, stderr=stderr, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while "waiting for another walker process" not in err.read_text() and time.monotonic() < deadline:
+            assert child.poll() is None, err.read_text()
+            time.sleep(0.1)
+        time.sleep(1.0)
+        assert child.poll() is None  # still waiting: it did not load or compile past the lock
+        assert err.read_text() == "walker: waiting for another walker process to finish compiling into the " \
+                                  "kernel cache...\n"
+    finally:
+        lock.release()
+    out, _ = child.communicate(timeout=300)
+    assert child.returncode == 0, err.read_text()
+    assert "distance_x" in out or out.strip()
+
+
+SAVE_SLOWLY = """
+import sys, time
+import numpy as np
+from walker.rules import popcount
+if sys.argv[1] == "slowly":  # numba's save: read the index, pick a data file, write the index; widen the gap
+    from numba.core import caching
+    save_index = caching.IndexDataCacheFile._save_index
+    def slow(self, overloads):
+        open(sys.argv[3], "w").close()  # the index is read, the data file is picked
+        time.sleep(3)
+        save_index(self, overloads)
+    caching.IndexDataCacheFile._save_index = slow
+print(popcount(getattr(np, sys.argv[2])(7)))
+"""
+LOAD_BOTH = """
+import numpy as np
+from walker.rules import popcount
+print(popcount(np.int64(7)), popcount(np.int32(7)), sum(popcount.stats.cache_misses.values()),
+      sum(popcount.stats.cache_hits.values()))
+"""
+
+
+@pytest.mark.slow
+def test_two_processes_compiling_one_kernel_at_once_both_reach_the_cache(tmp_path):
+    """numba's race (its issues 4807 and 10128), made certain: one process saves a signature of a
+    kernel slowly, another compiles a second signature meanwhile. Without the cache lock the second
+    process writes the index in the gap and the first overwrites it (one signature is lost; with
+    other timing, an index entry points at the other signature's code). With it, the second waits,
+    and a third process loads both signatures from the cache and compiles nothing."""
+    import subprocess
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    marker = tmp_path / "index_read"
+    first = subprocess.Popen([sys.executable, "-c", SAVE_SLOWLY, "slowly", "int64", str(marker)], env=env,
+                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not marker.exists():
+        assert first.poll() is None and time.monotonic() < deadline, first.communicate()
+        time.sleep(0.05)
+    second = subprocess.run([sys.executable, "-c", SAVE_SLOWLY, "now", "int32"], env=env, cwd=tmp_path,
+                            capture_output=True, text=True, timeout=300)
+    out, err = first.communicate(timeout=300)
+    assert first.returncode == 0 and second.returncode == 0, (err, second.stderr)
+    assert out.strip() == second.stdout.strip() == "3"
+    assert _python(LOAD_BOTH, tmp_path / "cache") == ["3 3 0 2"]
+
+
+THREADS_LOAD_AT_ONCE = """
+import threading
+import numpy as np
+from filelock import FileLock
+from walker import kernel_cache
+from walker.rules import popcount
+types = [np.int64, np.int32, np.int16, np.uint8]
+threads = [threading.Thread(target=popcount, args=(t(7),)) for t in types]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+free = FileLock(str(kernel_cache.cache_dir() / kernel_cache.COMPILE_LOCK_FILE))
+free.acquire(timeout=0)  # another holder (a new descriptor) gets it: nothing of this process holds it
+print(len(popcount.overloads), kernel_cache._cache_lock["depth"])
+"""
+
+
+def test_threads_compiling_at_once_release_the_cache_lock(tmp_path):
+    assert _python(THREADS_LOAD_AT_ONCE, tmp_path / "cache") == ["4 0"]

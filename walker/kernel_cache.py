@@ -30,6 +30,18 @@ and keep its root. Each run refreshes its folder's time; when a new digest folde
 folders beyond the newest :data:`KEEP` that have not been used for :data:`IDLE_SECONDS` are removed
 (a run still using an older folder is left alone). To clear the cache, remove the root folder.
 
+numba's cache is not safe for two processes that write one kernel's entries at once (numba issues
+4807 and 10128): each picks the first free data-file number for its own signature, so two processes
+compiling different signatures of one kernel can leave an index that points one signature at the
+other's machine code, and a later run crashes. So every load or compile of a kernel in this process
+holds :data:`COMPILE_LOCK_FILE` of the digest folder (an ``flock`` through filelock, which the
+system drops with the process, even after SIGKILL), from before numba looks in the cache until it
+has saved what it compiled: numba's ``numba:compiler_lock`` event, of its documented event API,
+spans both. A second process that must load or compile meanwhile waits (saying so, once, through
+:func:`announce_compiles`) and then loads what the first one saved instead of compiling it again.
+Loading a warm kernel holds the lock for a few milliseconds; the lock is never held between kernel
+calls, so no fork inherits it.
+
 Compile time (a cold cache) follows from two habits of numba that the kernels work around:
 
 * a kernel called with a literal argument (``0``, ``True``, a module constant) is compiled once
@@ -51,6 +63,7 @@ import hashlib
 import os
 import re
 import sys
+import threading
 from pathlib import Path
 
 PACKAGES = ("walker", "gait_search")  # the packages whose kernels share the cache
@@ -204,6 +217,7 @@ def configure() -> Path:
     else:
         os.environ["NUMBA_CACHE_DIR"] = str(folder)
     _configured = folder
+    _hook_numba()  # the cache lock, from the moment numba is imported
     return folder
 
 
@@ -217,7 +231,10 @@ def is_warm() -> bool:
 
 COMPILE_SECONDS_FILE = "compile_seconds.txt"  # in a digest folder: how long the runs that filled it compiled
 DEFAULT_COMPILE_SECONDS = 90  # the estimate before any run on this machine measured one (walker mcts: 70-100 s)
-_notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "hooked": False}
+COMPILE_LOCK_FILE = "compile.lock"  # in a digest folder: held while a process loads or compiles a kernel
+_notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "hooked": False,
+           "wait": None, "waited": False}
+_cache_lock = {"lock": None, "depth": 0, "guard": threading.Lock()}
 
 
 def compile_estimate() -> int:
@@ -243,15 +260,21 @@ def mark_announced() -> None:
     _notice["done"] = True
 
 
-def announce_compiles(say) -> None:
+def announce_compiles(say, wait=None) -> None:
     """Call ``say(estimate_seconds)`` once, just before numba compiles the first kernel of this process
-    (a cache miss: loading cached kernels says nothing), and record how long this process compiled.
+    (a cache miss: loading cached kernels says nothing), and record how long this process compiled;
+    call ``wait()`` once, when this process first waits for another one's hold on the cache.
 
     It needs numba's event API, so it hooks in when numba is imported (now, if it already is); a
     command that never touches a kernel pays nothing for it.
     """
-    _notice["say"] = say
-    if _notice["hooked"]:  # (a second command in the same process: the listener is in place)
+    _notice["say"], _notice["wait"] = say, wait
+    _hook_numba()
+
+
+def _hook_numba() -> None:
+    """:func:`_listen` as soon as numba is imported (now, if it already is), once per process."""
+    if _notice["hooked"]:
         return
     _notice["hooked"] = True
     if "numba" in sys.modules:
@@ -310,8 +333,52 @@ def _listen() -> None:
             if _notice["depth"] == 0:
                 _notice["seconds"] += time.perf_counter() - _notice["started"]
 
+    class CacheLock(event.Listener):  # the module docstring: numba's compiler lock spans load, compile, save
+        # One count for the process: a thread's start fires before it waits for numba's lock, so the file
+        # lock spans every thread's load or compile, and the last one out releases it.
+        def on_start(self, e):
+            with _cache_lock["guard"]:
+                if _cache_lock["depth"] == 0:
+                    _hold_cache()  # (first: if a Ctrl-C ends the wait, no depth was counted)
+                _cache_lock["depth"] += 1
+
+        def on_end(self, e):
+            with _cache_lock["guard"]:
+                _cache_lock["depth"] -= 1
+                if _cache_lock["depth"] == 0 and _cache_lock["lock"] is not None:
+                    _cache_lock["lock"].release()
+
     event.register("numba:compile", FirstCompile())
+    event.register("numba:compiler_lock", CacheLock())
     atexit.register(_record_compile_seconds)
+
+
+def _hold_cache() -> None:
+    """Take this digest folder's :data:`COMPILE_LOCK_FILE`, waiting (and saying so once) while another
+    process holds it; nothing where the folder cannot be written (then no process can save to it)."""
+    from filelock import FileLock, Timeout
+
+    if _cache_lock["lock"] is None:
+        _cache_lock["lock"] = FileLock(str(cache_dir() / COMPILE_LOCK_FILE), thread_local=False)
+    lock = _cache_lock["lock"]
+    try:
+        try:
+            lock.acquire(timeout=0)
+        except Timeout:
+            if not _notice["waited"] and _notice["wait"] is not None:
+                _notice["waited"] = True
+                _notice["wait"]()
+            lock.acquire()
+    except OSError:  # a read-only cache folder
+        _cache_lock["lock"] = _NoLock()
+
+
+class _NoLock:
+    def acquire(self, timeout=None) -> None:
+        pass
+
+    def release(self) -> None:
+        pass
 
 
 def _record_compile_seconds() -> None:

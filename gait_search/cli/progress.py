@@ -65,9 +65,11 @@ def announce_compiles() -> None:
     the kernels) is preceded by one line on stderr (:func:`walker.kernel_cache.announce_compiles`)."""
     from walker import kernel_cache
 
-    kernel_cache.announce_compiles(lambda seconds: print(
-        f"walker: compiling the kernels, once for this version of the code, about {seconds} s...", file=sys.stderr,
-        flush=True))
+    kernel_cache.announce_compiles(
+        lambda seconds: print(f"walker: compiling the kernels, once for this version of the code, about {seconds} s...",
+                              file=sys.stderr, flush=True),
+        wait=lambda: print("walker: waiting for another walker process to finish compiling into the kernel cache...",
+                           file=sys.stderr, flush=True))
 
 
 def window_notice(frames, n_frames: int) -> bool:
