@@ -285,3 +285,34 @@ print(len(popcount.overloads), kernel_cache._cache_lock["depth"])
 
 def test_threads_compiling_at_once_release_the_cache_lock(tmp_path):
     assert _python(THREADS_LOAD_AT_ONCE, tmp_path / "cache") == ["4 0"]
+
+
+FIRST_LOAD = """
+import sys
+import numpy as np
+from walker import kernel_cache
+if sys.argv[1] == "skip":
+    kernel_cache.skip_scipy_blas()
+from walker.rules import popcount
+popcount(np.int64(7))
+print("scipy.linalg" in sys.modules, kernel_cache.SCIPY_BLAS in sys.modules)
+import scipy.linalg.cython_blas  # put back: what needs it later finds it
+print(sys.modules[kernel_cache.SCIPY_BLAS] is not None)
+"""
+
+
+def test_the_first_kernel_load_can_go_without_scipys_blas(tmp_path):
+    """numba imports SciPy's BLAS at its first kernel load where SciPy is installed (a test extra);
+    ``skip_scipy_blas`` (the walker command's) keeps that load from importing it, and only that load."""
+    import subprocess
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+
+    def first_load(mode):
+        done = subprocess.run([sys.executable, "-c", FIRST_LOAD, mode], env=env, cwd=tmp_path, capture_output=True,
+                              text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        return done.stdout.split()
+
+    assert first_load("plain") == ["True", "True", "True"]
+    assert first_load("skip") == ["False", "False", "True"]

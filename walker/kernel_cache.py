@@ -30,27 +30,19 @@ and keep its root. Each run refreshes its folder's time; when a new digest folde
 folders beyond the newest :data:`KEEP` that have not been used for :data:`IDLE_SECONDS` are removed
 (a run still using an older folder is left alone). To clear the cache, remove the root folder.
 
-numba's cache is not safe for two processes that write one kernel's entries at once (numba issues
-4807 and 10128): each picks the first free data-file number for its own signature, so two processes
-compiling different signatures of one kernel can leave an index that points one signature at the
-other's machine code, and a later run crashes. So every load or compile of a kernel in this process
-holds :data:`COMPILE_LOCK_FILE` of the digest folder (an ``flock`` through filelock, which the
-system drops with the process, even after SIGKILL), from before numba looks in the cache until it
-has saved what it compiled: numba's ``numba:compiler_lock`` event, of its documented event API,
-spans both. A second process that must load or compile meanwhile waits (saying so, once, through
-:func:`announce_compiles`) and then loads what the first one saved instead of compiling it again.
-Loading a warm kernel holds the lock for a few milliseconds; the lock is never held between kernel
-calls, so no fork inherits it.
+numba's cache is not safe for two processes saving one kernel at once (numba issues 4807, 10128): two
+signatures compiled together may get one data file, and a later run the other's machine code. So
+each load or compile of a kernel holds the digest folder's :data:`COMPILE_LOCK_FILE` (an ``flock``
+via filelock: the system drops it with the process) from before numba reads the cache until it has
+saved, as numba's documented ``numba:compiler_lock`` event spans both. A process that must wait says
+so (:func:`announce_compiles`), then loads what the other saved. The lock is never held between calls.
 
-Compile time (a cold cache) follows from two habits of numba that the kernels work around:
-
-* a kernel called with a literal argument (``0``, ``True``, a module constant) is compiled once
-  for the literal and once more for the variable type the argument settles to, so kernels pass
-  ``np.int64(0)`` or a run-time flag instead (``walker mcts`` once compiled ``step_command_inplace``
-  four times: a literal 0 and a read-only global row of zeros), and take no global arrays;
-* numba drops a branch on ``arg is None`` before it types it, so a variant of a kernel that a run
-  does not need is kept out of its compile by a ``None`` argument (the MCTS simulation loop's
-  sampled children and chance nodes: :func:`gait_search.mcts.modes.general_loop`).
+Compile time follows from two habits of numba that the kernels work around: a kernel called with a
+literal (``0``, ``True``, a module constant) compiles once for the literal and again for the type it
+settles to, so kernels pass ``np.int64(0)`` or a run-time flag (``walker mcts`` once compiled
+``step_command_inplace`` four times) and take no global arrays; and numba drops a branch on ``arg is
+None`` before typing it, so a variant a run does not need is kept out by a ``None`` argument (the
+MCTS loop's sampled children and chance nodes: :func:`gait_search.mcts.modes.general_loop`).
 
 >>> from walker import kernel_cache
 >>> kernel_cache.cache_dir().name == "walker-" + kernel_cache.source_digest()
@@ -234,7 +226,10 @@ DEFAULT_COMPILE_SECONDS = 90  # the estimate before any run on this machine meas
 COMPILE_LOCK_FILE = "compile.lock"  # in a digest folder: held while a process loads or compiles a kernel
 _notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "hooked": False,
            "wait": None, "waited": False}
-_cache_lock = {"lock": None, "depth": 0, "guard": threading.Lock()}
+_cache_lock = {"lock": None, "depth": 0, "guard": threading.Lock()}  # lock: None (not yet), False (read-only)
+SCIPY_BLAS = "scipy.linalg.cython_blas"  # what numba imports at its first kernel load, where SciPy is installed
+NUMBA_BLAS_CHECK = "numba.np.arraymath"  # the numba module that imports it, once (numba's target set-up)
+_blas = {"skip": False, "hidden": False}
 
 
 def compile_estimate() -> int:
@@ -269,6 +264,17 @@ def announce_compiles(say, wait=None) -> None:
     command that never touches a kernel pays nothing for it.
     """
     _notice["say"], _notice["wait"] = say, wait
+    _hook_numba()
+
+
+def skip_scipy_blas() -> None:
+    """Let numba's first kernel load in this process go without SciPy's BLAS module. numba imports it
+    then, where SciPy is installed, for ``np.dot`` and its kin, which no kernel of walker calls: 0.2 to
+    0.5 s of a warm command. It is marked absent in ``sys.modules`` while that load runs and put back
+    after, so ``np.dot`` and ``np.linalg`` in a kernel compiled later still find it (only
+    ``np.convolve``/``np.correlate`` would take numba's own loop). For a process that runs walker's
+    kernels only, as the ``walker`` command does."""
+    _blas["skip"] = True
     _hook_numba()
 
 
@@ -340,13 +346,21 @@ def _listen() -> None:
             with _cache_lock["guard"]:
                 if _cache_lock["depth"] == 0:
                     _hold_cache()  # (first: if a Ctrl-C ends the wait, no depth was counted)
+                    # skip_scipy_blas: until numba's arraymath, which checks for BLAS on import, is loaded
+                    if _blas["skip"] and NUMBA_BLAS_CHECK not in sys.modules and SCIPY_BLAS not in sys.modules:
+                        _blas["hidden"] = True
+                        sys.modules[SCIPY_BLAS] = None
                 _cache_lock["depth"] += 1
 
         def on_end(self, e):
             with _cache_lock["guard"]:
                 _cache_lock["depth"] -= 1
-                if _cache_lock["depth"] == 0 and _cache_lock["lock"] is not None:
-                    _cache_lock["lock"].release()
+                if _cache_lock["depth"] == 0:
+                    if _blas["hidden"] and sys.modules.get(SCIPY_BLAS, False) is None:
+                        del sys.modules[SCIPY_BLAS]
+                    _blas["hidden"] = False
+                    if _cache_lock["lock"]:
+                        _cache_lock["lock"].release()
 
     event.register("numba:compile", FirstCompile())
     event.register("numba:compiler_lock", CacheLock())
@@ -358,6 +372,8 @@ def _hold_cache() -> None:
     process holds it; nothing where the folder cannot be written (then no process can save to it)."""
     from filelock import FileLock, Timeout
 
+    if _cache_lock["lock"] is False:  # a read-only cache folder
+        return
     if _cache_lock["lock"] is None:
         _cache_lock["lock"] = FileLock(str(cache_dir() / COMPILE_LOCK_FILE), thread_local=False)
     lock = _cache_lock["lock"]
@@ -369,16 +385,8 @@ def _hold_cache() -> None:
                 _notice["waited"] = True
                 _notice["wait"]()
             lock.acquire()
-    except OSError:  # a read-only cache folder
-        _cache_lock["lock"] = _NoLock()
-
-
-class _NoLock:
-    def acquire(self, timeout=None) -> None:
-        pass
-
-    def release(self) -> None:
-        pass
+    except OSError:
+        _cache_lock["lock"] = False
 
 
 def _record_compile_seconds() -> None:

@@ -115,11 +115,13 @@ def main(argv=None) -> int:
 
 
 def _run(argv) -> int:
+    from walker import kernel_cache
     from walker.errors import WalkerFault, WalkerInputError
 
     from gait_search.cli.progress import announce_compiles
 
     announce_compiles()  # one line before a cold cache's first compile, in every command
+    kernel_cache.skip_scipy_blas()  # this process runs walker's kernels only, and none calls BLAS
     _hide_flag_metavars()
     try:
         command = typer.main.get_command(app)
