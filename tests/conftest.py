@@ -8,9 +8,9 @@ import os
 from pathlib import Path
 
 # One numba cache root per xdist worker, set before anything imports walker (which points numba at it).
-# numba's cache is not safe for two processes that compile *different* signatures of one kernel at once:
-# both number their entry 1 in the kernel's index, and the file one wrote is read under the other's
-# signature (a segfault: seen with two workers on a cold cache). The commands a worker runs inherit it.
+# A shared one is safe (walker.kernel_cache locks it around every load and compile: two workers once
+# crossed each other's entries of one kernel, a segfault, before that lock), but a worker would then
+# wait for another's compile in the middle of a timed fault test. The commands a worker runs inherit it.
 if os.environ.get("PYTEST_XDIST_WORKER"):
     _ROOT = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "walker", "numba")

@@ -316,3 +316,27 @@ def test_the_first_kernel_load_can_go_without_scipys_blas(tmp_path):
 
     assert first_load("plain") == ["True", "True", "True"]
     assert first_load("skip") == ["False", "False", "True"]
+
+
+@pytest.mark.slow
+def test_every_module_that_defines_kernels_has_numba_watched():
+    """The cache lock is in place in any process that loads a kernel: importing any module that
+    defines kernels, alone, registers the listeners (and ``import walker`` alone does not: test_env)."""
+    import re
+    import subprocess
+
+    modules = sorted(path.relative_to(ROOT).with_suffix("").as_posix().replace("/", ".")
+                     for package in kernel_cache.PACKAGES for path in (ROOT / package).rglob("*.py")
+                     if re.search(r"^(from numba import|import numba)", path.read_text(), re.M))
+    assert len(modules) >= 15, modules
+    check = "import importlib, sys; importlib.import_module(sys.argv[1]); from walker import kernel_cache; " \
+            "print(kernel_cache._notice['watching'])"
+    children = {m: subprocess.Popen([sys.executable, "-c", check, m], cwd=ROOT, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True) for m in modules}
+    unwatched = []
+    for module, child in children.items():
+        out, err = child.communicate(timeout=300)
+        assert child.returncode == 0, (module, err)
+        if out.strip() != "True":
+            unwatched.append(module)
+    assert unwatched == []

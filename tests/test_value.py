@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from walker.env.kernels import observe_into
+from walker.observation import observe_into
 from walker.errors import WalkerInputError
 from walker.gait import GaitRules
 from walker.model import simulate

@@ -209,7 +209,6 @@ def configure() -> Path:
     else:
         os.environ["NUMBA_CACHE_DIR"] = str(folder)
     _configured = folder
-    _hook_numba()  # the cache lock, from the moment numba is imported
     return folder
 
 
@@ -224,7 +223,7 @@ def is_warm() -> bool:
 COMPILE_SECONDS_FILE = "compile_seconds.txt"  # in a digest folder: how long the runs that filled it compiled
 DEFAULT_COMPILE_SECONDS = 90  # the estimate before any run on this machine measured one (walker mcts: 70-100 s)
 COMPILE_LOCK_FILE = "compile.lock"  # in a digest folder: held while a process loads or compiles a kernel
-_notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "hooked": False,
+_notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "hooked": False, "watching": False,
            "wait": None, "waited": False}
 _cache_lock = {"lock": None, "depth": 0, "guard": threading.Lock()}  # lock: None (not yet), False (read-only)
 SCIPY_BLAS = "scipy.linalg.cython_blas"  # what numba imports at its first kernel load, where SciPy is installed
@@ -268,23 +267,21 @@ def announce_compiles(say, wait=None) -> None:
 
 
 def skip_scipy_blas() -> None:
-    """Let numba's first kernel load in this process go without SciPy's BLAS module. numba imports it
-    then, where SciPy is installed, for ``np.dot`` and its kin, which no kernel of walker calls: 0.2 to
-    0.5 s of a warm command. It is marked absent in ``sys.modules`` while that load runs and put back
-    after, so ``np.dot`` and ``np.linalg`` in a kernel compiled later still find it (only
-    ``np.convolve``/``np.correlate`` would take numba's own loop). For a process that runs walker's
-    kernels only, as the ``walker`` command does."""
+    """Let numba's first kernel load go without SciPy's BLAS, which numba imports then (where SciPy is
+    installed: 0.2 to 0.5 s) for ``np.dot`` and kin, called by no walker kernel. It is marked absent in
+    ``sys.modules`` during that load only, so ``np.dot`` in a kernel compiled later still finds it (only
+    ``np.convolve``/``np.correlate`` would take numba's own loop). For the ``walker`` command's process."""
     _blas["skip"] = True
     _hook_numba()
 
 
 def _hook_numba() -> None:
-    """:func:`_listen` as soon as numba is imported (now, if it already is), once per process."""
+    """:func:`watch_numba` as soon as numba is imported (now, if it already is), once per process."""
     if _notice["hooked"]:
         return
     _notice["hooked"] = True
     if "numba" in sys.modules:
-        _listen()
+        watch_numba()
         return
     import importlib.abc
     import importlib.util
@@ -303,7 +300,7 @@ def _hook_numba() -> None:
 
 
 class _ThenListen:
-    """numba's loader, then :func:`_listen` once numba is whole."""
+    """numba's loader, then :func:`watch_numba` once numba is whole."""
 
     def __init__(self, loader):
         self.loader = loader
@@ -313,13 +310,19 @@ class _ThenListen:
 
     def exec_module(self, module):
         self.loader.exec_module(module)
-        _listen()
+        watch_numba()
 
     def __getattr__(self, name):
         return getattr(self.loader, name)
 
 
-def _listen() -> None:
+def watch_numba() -> None:
+    """Listen to numba's compiles (the cache lock, the compile notice and its timing), once per process.
+    Each module of walker and gait_search that defines kernels from its own imports calls it (so a
+    process that loads any kernel holds the lock, while ``import walker`` alone installs nothing)."""
+    if _notice["watching"]:
+        return
+    _notice["watching"] = True
     import atexit
     import time
 
@@ -368,8 +371,8 @@ def _listen() -> None:
 
 
 def _hold_cache() -> None:
-    """Take this digest folder's :data:`COMPILE_LOCK_FILE`, waiting (and saying so once) while another
-    process holds it; nothing where the folder cannot be written (then no process can save to it)."""
+    """Take :data:`COMPILE_LOCK_FILE`, waiting (saying so once) while another process holds it; no lock
+    where the folder cannot be written (then no process saves to it)."""
     from filelock import FileLock, Timeout
 
     if _cache_lock["lock"] is False:  # a read-only cache folder

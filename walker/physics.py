@@ -37,11 +37,13 @@ import math
 import numpy as np
 from numba import njit
 
-from walker import layout
+from walker import kernel_cache, layout
 from walker.layout import (BASE_X, BASE_Y, CX, CY, FORCE_X, FORCE_Y, HEADER, LAG, MODE, THETA, TIP_X, TIP_Y,
                            initial_state, offsets)
 from walker.params import (PRM_DETACH, PRM_ETA, PRM_ETA_ROT, PRM_FORCE, PRM_P01, PRM_P10, PRM_P_SWITCH,
                            PRM_RULE_ALL, PRM_SPRING)
+
+kernel_cache.watch_numba()  # this module defines kernels: numba's compiles are watched (the cache lock)
 
 __all__ = ["CX", "CY", "THETA", "HEADER", "NO_LEG", "initial_state", "offsets", "n_cirri_of", "step_inplace",
            "step_batch", "step_command_inplace", "rollout_inplace", "committed_gain", "advance_committed", "noisy_walk", "attached_count", "gait_state_of"]

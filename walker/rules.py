@@ -28,6 +28,10 @@ import functools
 import numpy as np
 from numba import njit
 
+from walker import kernel_cache
+
+kernel_cache.watch_numba()  # this module defines kernels: numba's compiles are watched (the cache lock)
+
 NO_LEGAL_COMMAND = -1  # what a search for a legal command returns when none is legal (0 is the empty command)
 ENUMERATE_MAX_COMMANDS = 1 << 16  # the most legal commands a planner enumerates; past it, it samples
 

@@ -1,7 +1,7 @@
 """A learned leaf value for MCTS (``walker mcts --leaf learned``, issue 10).
 
 ``V(s, steps left)`` is a small MLP (2 x 64 tanh) on the walker's observation
-(:func:`walker.env.kernels.observe_into`: modes, stretch of the attached cirri in the cell frame,
+(:func:`walker.observation.observe_into`: modes, stretch of the attached cirri in the cell frame,
 heading, previous leg, pending motion) plus ``steps left / STEPS_SCALE``. It predicts the return
 the lag-aware greedy completion achieves from ``s`` over the steps left, less the committed gain,
 per step left; the search's leaf value is ``committed gain + steps left * V``. The target is an

@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from walker.env.kernels import observe_into
+from walker.observation import observe_into
 from walker.io import atomic_path
 from walker.layout import observation_size
 from gait_search.domain import domain_committed, domain_n_legs
