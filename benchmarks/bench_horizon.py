@@ -107,6 +107,7 @@ def table(header, rows) -> str:
 
 
 def main() -> None:
+    global WARM_RUNS
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="200,1000,10000,100000", help="horizons (steps), comma-separated")
     ap.add_argument("--only", default="mcts,budget,greedy,beam,heading", help="which tables")
@@ -115,9 +116,11 @@ def main() -> None:
     ap.add_argument("--keep", help="keep the result folders here (default: a temporary folder)")
     ap.add_argument("--code", action="append", default=[], help="tables 'first' and 'warm': another checkout to time "
                     "beside this one (repeatable)")
+    ap.add_argument("--runs", type=int, default=WARM_RUNS, help="tables 'first' and 'warm': warm runs per checkout")
     ap.add_argument("--without-scipy", action="store_true", help="the children cannot import SciPy (the README's "
                     "install): numba then skips it")
     args = ap.parse_args()
+    WARM_RUNS = args.runs
     sizes = [int(s) for s in args.sizes.split(",")]
     only = set(args.only.split(","))
     base = Path(args.keep or tempfile.mkdtemp(prefix="bench_horizon_"))

@@ -11,7 +11,8 @@ from pathlib import Path
 # A shared one is safe (walker.kernel_cache locks it around every load and compile: two workers once
 # crossed each other's entries of one kernel, a segfault, before that lock), but a worker would then
 # wait for another's compile in the middle of a timed fault test. The commands a worker runs inherit it.
-if os.environ.get("PYTEST_XDIST_WORKER"):
+if os.environ.get("PYTEST_XDIST_WORKER") and \
+        f"pytest-{os.environ['PYTEST_XDIST_WORKER']}" not in os.environ.get("NUMBA_CACHE_DIR", ""):  # (not twice)
     _ROOT = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "walker", "numba")
     os.environ["NUMBA_CACHE_DIR"] = os.path.join(_ROOT, f"pytest-{os.environ['PYTEST_XDIST_WORKER']}")

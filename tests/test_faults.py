@@ -357,8 +357,9 @@ def test_two_planner_runs_on_one_out(tmp_path):
     codes = sorted(rc for rc, _, _ in results)
     assert codes in ([0, 0], [0, 2]), results
     for rc, _, err in results:
-        if rc == 2:
-            assert "another walker run is writing there now" in err and err.count("\n") == 1
+        if rc == 2:  # (its one line may follow the notice that it waited for the other's compile)
+            lines = [line for line in err.splitlines() if "waiting for another walker process" not in line]
+            assert len(lines) == 1 and "another walker run is writing there now" in lines[0], err
     assert complete(out)
 
 

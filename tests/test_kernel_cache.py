@@ -340,3 +340,22 @@ def test_every_module_that_defines_kernels_has_numba_watched():
         if out.strip() != "True":
             unwatched.append(module)
     assert unwatched == []
+
+
+FORK_AFTER_A_LOAD = """
+import multiprocessing
+import numpy as np
+from walker.rules import popcount
+popcount(np.int64(7))  # the lock was taken and released here: the child inherits the released lock object
+def child():
+    print(popcount(np.int32(7)), flush=True)  # a new signature: a compile in the child, under its own lock
+p = multiprocessing.get_context("fork").Process(target=child)
+p.start(); p.join()
+print(p.exitcode)
+"""
+
+
+def test_a_forked_child_takes_the_cache_lock_afresh(tmp_path):
+    """A sweep's pool forks after its parent loaded kernels: the child's first load must not reuse the
+    parent's lock object (filelock refuses one inherited across a fork)."""
+    assert _python(FORK_AFTER_A_LOAD, tmp_path / "cache") == ["3", "0"]

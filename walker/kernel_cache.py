@@ -225,7 +225,8 @@ DEFAULT_COMPILE_SECONDS = 90  # the estimate before any run on this machine meas
 COMPILE_LOCK_FILE = "compile.lock"  # in a digest folder: held while a process loads or compiles a kernel
 _notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "hooked": False, "watching": False,
            "wait": None, "waited": False}
-_cache_lock = {"lock": None, "depth": 0, "guard": threading.Lock()}  # lock: None (not yet), False (read-only)
+_cache_lock = {"lock": None, "pid": 0, "depth": 0, "guard": threading.Lock()}  # lock None: not yet; False: read-only
+QUIET_WAIT_S = 0.5  # a wait this short (another process loading a kernel) is not worth a line
 SCIPY_BLAS = "scipy.linalg.cython_blas"  # what numba imports at its first kernel load, where SciPy is installed
 NUMBA_BLAS_CHECK = "numba.np.arraymath"  # the numba module that imports it, once (numba's target set-up)
 _blas = {"skip": False, "hidden": False}
@@ -317,9 +318,8 @@ class _ThenListen:
 
 
 def watch_numba() -> None:
-    """Listen to numba's compiles (the cache lock, the compile notice and its timing), once per process.
-    Each module of walker and gait_search that defines kernels from its own imports calls it (so a
-    process that loads any kernel holds the lock, while ``import walker`` alone installs nothing)."""
+    """Listen to numba's compiles (the cache lock, the compile notice), once per process; the modules
+    that every kernel module imports call it (``import walker`` alone installs nothing)."""
     if _notice["watching"]:
         return
     _notice["watching"] = True
@@ -342,9 +342,8 @@ def watch_numba() -> None:
             if _notice["depth"] == 0:
                 _notice["seconds"] += time.perf_counter() - _notice["started"]
 
-    class CacheLock(event.Listener):  # the module docstring: numba's compiler lock spans load, compile, save
-        # One count for the process: a thread's start fires before it waits for numba's lock, so the file
-        # lock spans every thread's load or compile, and the last one out releases it.
+    class CacheLock(event.Listener):  # (module docstring) one count per process: a thread's start fires
+        # before it waits for numba's lock, so the file lock spans every thread's work; the last out releases it
         def on_start(self, e):
             with _cache_lock["guard"]:
                 if _cache_lock["depth"] == 0:
@@ -377,12 +376,13 @@ def _hold_cache() -> None:
 
     if _cache_lock["lock"] is False:  # a read-only cache folder
         return
-    if _cache_lock["lock"] is None:
+    if _cache_lock["lock"] is None or _cache_lock["pid"] != os.getpid():  # a fork makes its own (filelock's rule)
         _cache_lock["lock"] = FileLock(str(cache_dir() / COMPILE_LOCK_FILE), thread_local=False)
+        _cache_lock["pid"] = os.getpid()
     lock = _cache_lock["lock"]
     try:
         try:
-            lock.acquire(timeout=0)
+            lock.acquire(timeout=QUIET_WAIT_S)
         except Timeout:
             if not _notice["waited"] and _notice["wait"] is not None:
                 _notice["waited"] = True
