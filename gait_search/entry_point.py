@@ -12,7 +12,8 @@ command returned. So the last exit handler flushes the two streams and leaves wi
 It runs after every other ``atexit`` handler (they run last-registered first, and it is registered
 before anything else is imported), so logging, multiprocessing, Dask and TensorBoard still close
 as they do on a normal exit. An exception that escapes (a bug) skips it: Python prints the
-traceback and exits as it always does.
+traceback and exits as it always does. This is the console script's entry only: a program that runs
+a command in its own process calls :func:`gait_search.cli.main`, which returns.
 """
 
 import atexit
