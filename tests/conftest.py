@@ -55,8 +55,16 @@ def browser():
 
 @pytest.fixture
 def cli(capsys):
-    """``cli(*argv)`` runs ``gait_search.cli.main(argv)`` and returns ``(rc, stdout, stderr)``."""
+    """``cli(*argv)`` runs ``gait_search.cli.main(argv)`` and returns ``(rc, stdout, stderr)``.
+
+    The once-per-process compile notice is switched off here: which in-process test compiles first
+    depends on the order the workers take them, and the notice is tested in fresh processes
+    (test_kernel_cache)."""
+    from walker import kernel_cache
+
     from gait_search.cli import main
+
+    kernel_cache.mark_announced()
 
     def run(*argv):
         capsys.readouterr()  # drop anything printed before

@@ -223,7 +223,7 @@ def is_warm() -> bool:
 COMPILE_SECONDS_FILE = "compile_seconds.txt"  # in a digest folder: how long the runs that filled it compiled
 DEFAULT_COMPILE_SECONDS = 90  # the estimate before any run on this machine measured one (walker mcts: 70-100 s)
 COMPILE_LOCK_FILE = "compile.lock"  # in a digest folder: held while a process loads or compiles a kernel
-_notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "hooked": False, "watching": False,
+_notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "watching": False,
            "wait": None, "waited": False}
 _cache_lock = {"lock": None, "pid": 0, "depth": 0, "guard": threading.Lock()}  # lock None: not yet; False: read-only
 QUIET_WAIT_S = 0.5  # a wait this short (another process loading a kernel) is not worth a line
@@ -258,13 +258,11 @@ def mark_announced() -> None:
 def announce_compiles(say, wait=None) -> None:
     """Call ``say(estimate_seconds)`` once, just before numba compiles the first kernel of this process
     (a cache miss: loading cached kernels says nothing), and record how long this process compiled;
-    call ``wait()`` once, when this process first waits for another one's hold on the cache.
-
-    It needs numba's event API, so it hooks in when numba is imported (now, if it already is); a
-    command that never touches a kernel pays nothing for it.
+    call ``wait()`` once, when this process first waits for another one's hold on the cache. The
+    listeners that call them are in place once a kernel module is imported (:func:`watch_numba`); a
+    command that never touches a kernel pays nothing for them.
     """
     _notice["say"], _notice["wait"] = say, wait
-    _hook_numba()
 
 
 def skip_scipy_blas() -> None:
@@ -273,48 +271,6 @@ def skip_scipy_blas() -> None:
     ``sys.modules`` during that load only, so ``np.dot`` in a kernel compiled later still finds it (only
     ``np.convolve``/``np.correlate`` would take numba's own loop). For the ``walker`` command's process."""
     _blas["skip"] = True
-    _hook_numba()
-
-
-def _hook_numba() -> None:
-    """:func:`watch_numba` as soon as numba is imported (now, if it already is), once per process."""
-    if _notice["hooked"]:
-        return
-    _notice["hooked"] = True
-    if "numba" in sys.modules:
-        watch_numba()
-        return
-    import importlib.abc
-    import importlib.util
-
-    class AfterNumba(importlib.abc.MetaPathFinder):
-        def find_spec(self, name, path, target=None):
-            if name != "numba":
-                return None
-            sys.meta_path.remove(self)
-            spec = importlib.util.find_spec(name)
-            if spec is not None and spec.loader is not None:
-                spec.loader = _ThenListen(spec.loader)
-            return spec
-
-    sys.meta_path.insert(0, AfterNumba())
-
-
-class _ThenListen:
-    """numba's loader, then :func:`watch_numba` once numba is whole."""
-
-    def __init__(self, loader):
-        self.loader = loader
-
-    def create_module(self, spec):
-        return self.loader.create_module(spec)
-
-    def exec_module(self, module):
-        self.loader.exec_module(module)
-        watch_numba()
-
-    def __getattr__(self, name):
-        return getattr(self.loader, name)
 
 
 def watch_numba() -> None:
