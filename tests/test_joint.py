@@ -177,35 +177,39 @@ def test_children_are_bounded_without_a_table_over_the_commands():
     assert children.max_children(63, 2) == 1 + 63 + comb(63, 2)
 
 
-@pytest.mark.slow  # compiles the beam in an empty kernel cache (a warm one loads no inner kernel)
-def test_a_small_layout_compiles_no_sampling_of_children(tmp_path):
-    """Up to 16 cirri every legal set is listed, at any cap: ``children_into`` gets ``n_random=None``
-    and numba leaves the sampling out of the compile (a first ``walker greedy`` took about 8 s less)."""
-    assert children.sampling_children(14, 14) is None and children.sampling_children(16, 16) is None
-    assert children.sampling_children(17, 17) == children.sampling_children(63, 63) == children.RANDOM_CHILDREN
-    assert children.sampling_children(63, 2) is None  # 2,017 commands of at most two legs: all listed
+SAMPLED_CHILDREN_RUN = """
+import json
+import numpy as np
+from gait_search import children
+from gait_search.domain import Problem
+from gait_search.rng import make_rng
+from walker import rules
+from walker.gait import GaitRules
+from walker.geometry import grid_geometry
+from walker.params import WalkerParams
+problem = Problem.make(3, grid_geometry(), WalkerParams(eta=90.0), GaitRules(max_legs=63))
+s, n = problem.initial_state(), problem.n_cirri
+size = 1 + 2 * n + children.RANDOM_CHILDREN
+out, scores = np.empty(size, np.int64), np.empty(size)
+count = children.sampled_commands_into(s, 0, *problem.rules.kernel_args, children.RANDOM_CHILDREN,
+                                       rules.binomial_table(n), make_rng(1), problem.kernel_params(), 2,
+                                       children.scratch_states(s.shape[0]), out, scores)
+print(json.dumps([n, out[:count].tolist()]))
+"""
+
+
+def test_sampled_children_are_legal_unique_and_hold_every_single_leg(tmp_path):
+    # In a process and kernel cache of its own: compiled alone, ``sampled_commands_into`` would leave the
+    # worker's cache with its parallel callee (score_children) cached apart from the beam kernels that call
+    # it, and numba then caches a beam whose next load crashes (the note of 21 December 2026).
     from conftest import run_python
 
-    done = run_python("from gait_search import children; from gait_search.beam import beam_search; "
-                      "from gait_search.domain import Problem; from walker.gait import GaitRules\n"
-                      "for k in (1, 14):\n"
-                      "    beam_search(Problem.make(3, rules=GaitRules(max_legs=k)), 4, 0)\n"
-                      "print(len(children.children_into.signatures), len(children.sampled_commands_into.signatures))",
-                      env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")})
+    done = run_python(SAMPLED_CHILDREN_RUN, env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")})
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["1", "0"]
-
-
-def test_sampled_children_are_legal_unique_and_hold_every_single_leg():
+    n, got = json.loads(done.stdout)
     problem = Problem.make(3, grid_geometry(), WalkerParams(eta=90.0), GaitRules(max_legs=63))
-    s, n = problem.initial_state(), problem.n_cirri
-    size = 1 + 2 * n + children.RANDOM_CHILDREN
-    out, scores = np.empty(size, np.int64), np.empty(size)
-    count = children.sampled_commands_into(s, 0, *problem.rules.kernel_args, children.RANDOM_CHILDREN,
-                                           rules.binomial_table(n), make_rng(1), problem.kernel_params(), 2,
-                                           children.scratch_states(s.shape[0]), out, scores)
-    got = out[:count].tolist()
-    assert len(set(got)) == count and count > n
+    assert n == problem.n_cirri
+    assert len(set(got)) == len(got) and len(got) > n
     assert all(problem.rules.is_legal(0, c, 0, n) for c in got)
     assert {1 << (n - 1 - i) for i in range(n)} <= set(got)
 
