@@ -37,16 +37,17 @@ from numba import njit
 
 from walker.layout import CX
 from walker.rules import binomial_table
-from gait_search.children import RANDOM_CHILDREN, children_into, max_children, scratch_states, score_children
+from gait_search.children import (RANDOM_CHILDREN, children_into, launch_threads, max_children, scratch_states,
+                                  score_children)
 from gait_search.closed_loop import closed_loop, executors, replan_problem
 from gait_search.configs import BeamConfig, GreedyConfig
 from gait_search.domain import LAG, Problem, domain_execute, domain_n_legs
 from gait_search.plan import Plan, execute, steps_per_call, warm_up
+from gait_search.rng import make_rng, randint
 
 # past this many steps before the end, a child's score also values its heading (heading_weight): a
 # long walk's x is decided by where the cell points, which the committed steps cannot see
 STRAIGHT_ON_AFTER = 100
-from gait_search.rng import make_rng, randint
 
 @njit(cache=True)
 def _grown(a, need):
@@ -209,6 +210,7 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
     commands = np.zeros((problem.steps, width), np.int64)
     n_beams, done, interrupted = 1, t0, False
     chunk = 1  # steps per kernel call (steps_per_call)
+    launch_threads()  # the beam kernels call score_children's parallel loop
     try:
         while done < problem.steps:
             started = time.perf_counter()

@@ -29,9 +29,9 @@ and scores each like the beam: x one step on plus the committed gain of the next
 from __future__ import annotations
 
 import math
-from math import comb
 
 import numpy as np
+import numba
 from numba import njit, prange
 
 from walker import rules
@@ -49,8 +49,19 @@ PARALLEL_MIN_CHILDREN = 4096  # fewer children are scored on one thread
 def max_children(n: int, max_legs: int, n_random: int = RANDOM_CHILDREN) -> int:
     """The most children :func:`children_into` gives one state of an N-cirrus walker under a cap of
     ``max_legs`` legs per command: the commands of at most ``max_legs`` legs, while enumerated."""
-    commands = sum(comb(n, k) for k in range(min(n, max_legs) + 1))
-    return min(commands, max(ENUMERATE_MAX_COMMANDS, 1 + n + max(0, n - 1) + n_random))
+    return min(rules.command_count(n, max_legs), max(ENUMERATE_MAX_COMMANDS, 1 + n + max(0, n - 1) + n_random))
+
+
+def launch_threads() -> None:
+    """Start numba's parallel threads; call it before the first kernel that may run :func:`score_children`.
+
+    numba starts them when it loads a parallel kernel from its cache (``_reload_parfors``), but a
+    kernel that was compiled against an already cached parallel callee does not carry that step, and
+    its next load from the cache runs the callee's threads unstarted: a segfault (numba #8578,
+    reproduced here: compile :func:`sampled_commands_into` alone, then the beam, then load the beam).
+    ``numba.get_num_threads`` is the public call that starts them (once per process; microseconds
+    after that)."""
+    numba.get_num_threads()
 
 
 def scratch_states(size: int) -> np.ndarray:

@@ -199,9 +199,8 @@ print(json.dumps([n, out[:count].tolist()]))
 
 
 def test_sampled_children_are_legal_unique_and_hold_every_single_leg(tmp_path):
-    # In a process and kernel cache of its own: compiled alone, ``sampled_commands_into`` would leave the
-    # worker's cache with its parallel callee (score_children) cached apart from the beam kernels that call
-    # it, and numba then caches a beam whose next load crashes (the note of 21 December 2026).
+    # In a process and kernel cache of its own: this script, compiled alone, is also how
+    # test_kernel_cache caches the parallel callee (score_children) apart from the beam (numba #8578).
     from conftest import run_python
 
     done = run_python(SAMPLED_CHILDREN_RUN, env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")})

@@ -151,6 +151,7 @@ def test_children_are_legal_commands_listed_or_widened(max_legs):
 
 def test_tree_grows_by_widening_on_63_cirri_without_2n_memory():
     problem = Problem.make(20, geometry=grid63(), params=GRID_PARAMS, rules=GaitRules(3, True, 63))
+    _searched(problem, MCTSConfig(depth=4), 1)  # kernels loaded (or compiled) before the memory is traced
     tracemalloc.start()
     search, _ = _searched(problem, MCTSConfig(depth=4), 400)
     peak = tracemalloc.get_traced_memory()[1]

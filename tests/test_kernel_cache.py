@@ -359,3 +359,25 @@ def test_a_forked_child_takes_the_cache_lock_afresh(tmp_path):
     """A sweep's pool forks after its parent loaded kernels: the child's first load must not reuse the
     parent's lock object (filelock refuses one inherited across a fork)."""
     assert _python(FORK_AFTER_A_LOAD, tmp_path / "cache") == ["3", "0"]
+
+
+BEAM_RUN = """
+from gait_search.beam import beam_search
+from gait_search.domain import Problem
+from walker.gait import GaitRules
+print(beam_search(Problem.make(5, rules=GaitRules(max_legs=14)), 10, 0).distance_x)
+"""
+
+
+@pytest.mark.slow
+def test_a_beam_compiled_against_cached_parallel_children_runs_from_the_cache(tmp_path):
+    # numba #8578: a kernel compiled against an already cached parallel callee (score_children's
+    # prange) is cached without the step that starts numba's threads, and its next run from the cache
+    # segfaulted (rc -11) until the beam started them itself (children.launch_threads)
+    from test_joint import SAMPLED_CHILDREN_RUN
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    assert run_python(SAMPLED_CHILDREN_RUN, env=env).returncode == 0  # the parallel callee cached alone
+    runs = [run_python(BEAM_RUN, env=env) for _ in range(2)]  # the beam compiled against it, then loaded
+    assert [r.returncode for r in runs] == [0, 0], runs[-1].stderr[-2000:]
+    assert runs[0].stdout == runs[1].stdout

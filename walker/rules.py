@@ -24,6 +24,7 @@ commanded leg in leg order and at least one (so a one-leg gait draws one per ste
 from __future__ import annotations
 
 import functools
+from math import comb
 
 import numpy as np
 from numba import njit
@@ -184,9 +185,13 @@ def binomial_table(n: int) -> np.ndarray:
     """``C(i, j)`` as float64, (n+1, n+1): the weights of :func:`legal_count`. Built once per
     N and shared (never written: not flagged read-only, which numba would compile as another type),
     since every planning call of every planner asks for it."""
-    from math import comb
-
     return np.array([[float(comb(i, j)) for j in range(n + 1)] for i in range(n + 1)])
+
+
+def command_count(n: int, max_legs: int, allow_empty: bool = True) -> int:
+    """How many commands of at most ``max_legs`` of N legs there are (the empty one only when
+    ``allow_empty``): a bound on every legal set."""
+    return sum(comb(n, k) for k in range(0 if allow_empty else 1, min(n, max_legs) + 1))
 
 
 @njit(cache=True)

@@ -18,13 +18,13 @@ import numpy as np
 from walker.commands import ToggleStream
 from walker.errors import WalkerInputError
 from walker.layout import observation_size
-from walker.rules import binomial_table
+from walker.rules import binomial_table, command_count
 from gait_search.configs import MCTSConfig
 from gait_search.domain import NO_COMMAND, NO_LEGAL_COMMAND, Problem, domain_execute
 from gait_search.mcts.incumbent import Incumbent, incumbent_arrays
 from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_CODES, general_loop
 from gait_search.mcts.search import Scratch, Settings, simulate
-from gait_search.mcts.tree import ENUMERATE_MAX_CHILDREN, Tree, command_count, grown, new_tree, slots_per_node
+from gait_search.mcts.tree import ENUMERATE_MAX_CHILDREN, Tree, grown, new_tree, slots_per_node
 from gait_search.mcts.walk import NO_COMMAND_LEFT, NODES, STEP, SWAPPED, USED, WALKED, finish_step, walk_steps
 from gait_search.plan import Plan, execute, steps_per_call
 from gait_search.rng import make_rng

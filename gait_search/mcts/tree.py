@@ -27,12 +27,12 @@ exact statistics.
 
 from __future__ import annotations
 
-from math import comb
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from walker.rules import command_count
 from gait_search.domain import domain_legal_commands, domain_legal_count
 
 # A node lists its legal commands (and tries each) while it has at most this many; past it, it
@@ -91,14 +91,8 @@ class Tree(NamedTuple):
     commands: np.ndarray
 
 
-def command_count(n: int, max_legs: int, allow_empty: bool) -> int:
-    """How many commands of at most ``max_legs`` of N legs there are (the empty one only when
-    ``allow_empty``): a bound on every legal set."""
-    return sum(comb(n, k) for k in range(0 if allow_empty else 1, min(n, max_legs) + 1))
-
-
 def slots_per_node(n: int, max_legs: int, allow_empty: bool) -> int:
-    """W: the most children one node may hold (:func:`command_count`, up to the listing and sampling limits)."""
+    """W: the most children one node may hold (:func:`walker.rules.command_count`, up to the listing and sampling limits)."""
     return min(command_count(n, max_legs, allow_empty), max(ENUMERATE_MAX_CHILDREN, SAMPLED_CHILDREN))
 
 
