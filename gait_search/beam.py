@@ -37,7 +37,7 @@ from numba import njit
 
 from walker.layout import CX
 from walker.rules import binomial_table
-from gait_search.children import (RANDOM_CHILDREN, children_into, launch_threads, max_children, scratch_states,
+from gait_search.children import (children_into, launch_threads, max_children, sampling_children, scratch_states,
                                   score_children)
 from gait_search.closed_loop import closed_loop, executors, replan_problem
 from gait_search.configs import BeamConfig, GreedyConfig
@@ -204,6 +204,7 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
     children = max_children(n, rules.max_legs)
     child_cmd, child_score = np.empty(children, np.int64), np.empty(children)
     binom, scratch = binomial_table(n), scratch_states(size)
+    n_random = sampling_children(n, rules.max_legs)  # None: the children are always all listed
     cand_parent, cand_cmd = np.empty(children, np.int64), np.empty(children, np.int64)
     cand_score, perm = np.empty(children), np.empty(children, np.int64)
     parents = np.zeros((problem.steps, width), np.int64)
@@ -217,7 +218,7 @@ def _search(problem: Problem, width: int, lookahead: int, random_ties: bool, rng
             n_beams, reached, cand_parent, cand_cmd, cand_score, perm = beam_steps(
                 states, prev, n_beams, done, min(problem.steps, done + chunk), problem.steps,
                 problem.steps if walk_steps is None else walk_steps, lookahead, random_ties,
-                prm, *rules.kernel_args, RANDOM_CHILDREN, binom, rng, scratch, child_cmd, child_score, next_states,
+                prm, *rules.kernel_args, n_random, binom, rng, scratch, child_cmd, child_score, next_states,
                 parents, commands, cand_parent, cand_cmd, cand_score, perm, s0[CX], t0)
             stuck = reached < min(problem.steps, done + chunk)
             chunk, done = steps_per_call(reached - done, time.perf_counter() - started), reached

@@ -231,14 +231,24 @@ def sampled_commands_into(s, previous_command, min_attached, no_repeat, max_legs
     return unique.shape[0]
 
 
+def sampling_children(n: int, max_legs: int):
+    """``n_random`` for :func:`children_into`: :data:`RANDOM_CHILDREN`, or None where no legal set of an
+    N-cirrus walker under the cap can outgrow the enumeration (up to 16 cirri at any cap, 63 at a cap of 2):
+    then the sampling is not even compiled (numba drops the branch on ``n_random is None``)."""
+    return None if rules.command_count(n, max_legs) <= ENUMERATE_MAX_COMMANDS else RANDOM_CHILDREN
+
+
 @njit(cache=True)
 def children_into(s, previous_command, min_attached, no_repeat, max_legs, allow_empty, n_random, binom, rng, prm,
                   horizon, scratch, out, scores):
     """The children of state ``s`` after ``previous_command`` into ``out``: every legal command while
-    there are at most ``ENUMERATE_MAX_COMMANDS``, else :func:`sampled_commands_into`; returns how
-    many (``out`` holds :func:`max_children`). ``scores`` is scratch for the sampling."""
+    there are at most ``ENUMERATE_MAX_COMMANDS``, else :func:`sampled_commands_into` (``n_random`` None:
+    never, :func:`sampling_children`); returns how many (``out`` holds :func:`max_children`).
+    ``scores`` is scratch for the sampling."""
     n = n_cirri_of(s.shape[0])
     g = gait_state_of(s)
+    if n_random is None:
+        return rules.legal_commands_into(g, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, out)
     total = rules.legal_count(g, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, binom)
     if total <= ENUMERATE_MAX_COMMANDS:
         return rules.legal_commands_into(g, n, previous_command, min_attached, no_repeat, max_legs, allow_empty, out)

@@ -96,9 +96,7 @@ def cma_seed(seed: int | None):
 
 def _replan_cma_seed(seed, done: int):
     """pycma's seed option for the re-plan after ``done`` commands: from ``(seed, done)``, nonzero."""
-    if seed is None:
-        return "time"
-    return int(np.random.SeedSequence((int(seed), done)).generate_state(1)[0]) % _CMA_SEED_RANGE + 1
+    return cma_seed(None if seed is None else np.random.SeedSequence((int(seed), done)).generate_state(1)[0])
 
 
 def _strategy(x0: np.ndarray, config: CMAESConfig, cma_seed_option, evaluations: int):

@@ -17,8 +17,6 @@ known distance for the default problem (:mod:`gait_search.reference`, wide beam 
 
 from __future__ import annotations
 
-import csv
-import io as _io
 import json
 import math
 import time
@@ -64,11 +62,7 @@ def parse_planners(text: str) -> list[str]:
         registry.get(p, "--planners: planner")
     if "dqn" in names:
         raise WalkerInputError("--planners: give the DQN as --dqn MODEL")
-    out = []
-    for p in names:
-        if p not in out:
-            out.append(p)
-    return out
+    return list(dict.fromkeys(names))  # each once, in the order given
 
 
 def planner_settings(planners, overrides: dict[str, dict] | None = None) -> dict[str, dict]:
@@ -252,25 +246,18 @@ def _fmt(v) -> str:
 
 
 def compare_csv(result: CompareResult) -> str:
-    buf = _io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["planner", "seed", "steps", "distance_x", "fraction_of_best", "search_seconds", "settings"])
-    for r in result.rows:
-        w.writerow([r["planner"], r["seed"], r["steps"], _fmt(r["distance_x"]), _fmt(r["fraction_of_best"]),
-                    f"{r['search_seconds']:.6f}", json.dumps(r["settings"], sort_keys=True)])
-    return buf.getvalue()
+    header = ["planner", "seed", "steps", "distance_x", "fraction_of_best", "search_seconds", "settings"]
+    return io.csv_text([header] + [[r["planner"], r["seed"], r["steps"], _fmt(r["distance_x"]),
+                                    _fmt(r["fraction_of_best"]), f"{r['search_seconds']:.6f}",
+                                    json.dumps(r["settings"], sort_keys=True)] for r in result.rows])
 
 
 def summary_csv(result: CompareResult) -> str:
-    buf = _io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
     keys = ["planner", "n", "distance_mean", "distance_sd", "distance_min", "distance_max", "fraction_mean",
             "fraction_sd", "seconds_mean"]
-    w.writerow(keys + ["best", "best_source"])
-    for s in result.summary:
-        w.writerow([_fmt(s[k]) if k != "seconds_mean" else f"{s[k]:.6f}" for k in keys]
-                   + [_fmt(result.best), result.best_source or ""])
-    return buf.getvalue()
+    return io.csv_text([keys + ["best", "best_source"]]
+                       + [[_fmt(s[k]) if k != "seconds_mean" else f"{s[k]:.6f}" for k in keys]
+                          + [_fmt(result.best), result.best_source or ""] for s in result.summary])
 
 
 def time_label(seconds: float) -> str:

@@ -73,8 +73,7 @@ class MCTSConfig:
             _at_least(self.simulations, 1, "simulations")
         elif not self.time_budget > 0:
             raise WalkerInputError(f"time budget must be > 0 seconds, not {self.time_budget}")
-        if self.exploration < 0:
-            raise WalkerInputError(f"exploration must be >= 0, not {self.exploration}")
+        _at_least(self.exploration, 0, "exploration")
         if not 0 < self.gamma <= 1:
             raise WalkerInputError(f"gamma must lie in (0, 1], not {self.gamma}")
         check_choice(self.leaf, LEAF_MODES, "leaf evaluation")
@@ -82,8 +81,7 @@ class MCTSConfig:
         check_choice(self.backup, BACKUPS, "backup")
         check_choice(self.plan_completion, PLAN_COMPLETIONS, "plan completion")
         _at_least(self.candidates, 0, "candidates")
-        if self.rollout_depth < 0:
-            raise WalkerInputError(f"rollout depth must be >= 0, not {self.rollout_depth}")
+        _at_least(self.rollout_depth, 0, "rollout depth")
 
 
 @dataclass(frozen=True)

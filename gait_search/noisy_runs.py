@@ -25,12 +25,11 @@ RUN_COLUMNS = ("dx", "dy", "releases_spontaneous", "releases_pulled", "mean_movi
 
 def runs_csv_text(runs) -> str:
     """One row per :class:`walker.model.NoisyRun`, full precision (``repr`` of each float)."""
-    lines = [",".join(("run",) + RUN_COLUMNS)]
+    rows = [("run",) + RUN_COLUMNS]
     for i, r in enumerate(runs):
         s = r.summary()
-        lines.append(",".join([str(i)] + [repr(s[k]) if isinstance(s[k], float) else str(s[k])
-                                          for k in RUN_COLUMNS]))
-    return "\n".join(lines) + "\n"
+        rows.append([str(i)] + [repr(s[k]) if isinstance(s[k], float) else str(s[k]) for k in RUN_COLUMNS])
+    return io.csv_text(rows)
 
 
 def write_noisy(runs, folder: str | Path, title: str) -> dict[str, Path]:

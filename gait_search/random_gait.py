@@ -18,7 +18,7 @@ from dataclasses import asdict
 import numpy as np
 from numba import njit
 
-from walker.commands import toggle_draws
+from walker.commands import toggle_draws_flat
 from walker.physics import gait_state_of
 from walker.rules import binomial_table, toggle_draw_count
 from gait_search.children import random_legal_command
@@ -61,8 +61,7 @@ def _world_stream(problem: Problem, seed) -> np.ndarray:
     commands' draws are its prefix (``toggle_draws`` draws them in one call, in step order)."""
     per_step = min(problem.rules.max_legs, problem.n_cirri)
     widest = [(1 << per_step) - 1] * problem.steps  # a command of per_step legs on every step
-    drawn = toggle_draws(problem.params.p_switch, widest, np.random.default_rng(seed))
-    return np.concatenate(drawn) if drawn else np.zeros(0)
+    return toggle_draws_flat(problem.params.p_switch, widest, np.random.default_rng(seed))[0]
 
 
 def random_plan(problem: Problem, config: RandomConfig | None = None, seed: int | None = 0, progress=None) -> Plan:

@@ -177,6 +177,25 @@ def test_children_are_bounded_without_a_table_over_the_commands():
     assert children.max_children(63, 2) == 1 + 63 + comb(63, 2)
 
 
+@pytest.mark.slow  # compiles the beam in an empty kernel cache (a warm one loads no inner kernel)
+def test_a_small_layout_compiles_no_sampling_of_children(tmp_path):
+    """Up to 16 cirri every legal set is listed, at any cap: ``children_into`` gets ``n_random=None``
+    and numba leaves the sampling out of the compile (a first ``walker greedy`` took about 8 s less)."""
+    assert children.sampling_children(14, 14) is None and children.sampling_children(16, 16) is None
+    assert children.sampling_children(17, 17) == children.sampling_children(63, 63) == children.RANDOM_CHILDREN
+    assert children.sampling_children(63, 2) is None  # 2,017 commands of at most two legs: all listed
+    from conftest import run_python
+
+    done = run_python("from gait_search import children; from gait_search.beam import beam_search; "
+                      "from gait_search.domain import Problem; from walker.gait import GaitRules\n"
+                      "for k in (1, 14):\n"
+                      "    beam_search(Problem.make(3, rules=GaitRules(max_legs=k)), 4, 0)\n"
+                      "print(len(children.children_into.signatures), len(children.sampled_commands_into.signatures))",
+                      env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["1", "0"]
+
+
 SAMPLED_CHILDREN_RUN = """
 import json
 import numpy as np

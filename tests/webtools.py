@@ -112,11 +112,16 @@ def artifact_dir() -> Path:
     return path
 
 
+UPDATE_DOCS_PICTURES = "WALKER_UPDATE_DOCS_PICTURES"  # set to 1: the screenshots replace docs/NAME
+
+
 def save_screenshot(driver, name: str) -> Path:
-    """A screenshot kept as a test artifact, and copied to docs/NAME (the README's picture)."""
+    """A screenshot kept as a test artifact; copied to docs/NAME (the README's picture) only when
+    ``$WALKER_UPDATE_DOCS_PICTURES`` is 1, so that a test run leaves the checkout as it was."""
     path = artifact_dir() / name
     assert driver.save_screenshot(str(path)), path
-    shutil.copyfile(path, DOCS / name)
+    if os.environ.get(UPDATE_DOCS_PICTURES) == "1":
+        shutil.copyfile(path, DOCS / name)
     return path
 
 

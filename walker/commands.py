@@ -154,11 +154,11 @@ def toggle_draws(p_switch: float, commands, rng) -> list:
     Drawn in one call, so the stream is the same whether a caller draws step by step or at once;
     with ``p_switch >= 1`` nothing is drawn and every uniform is zero.
     """
-    flat, starts = _toggle_draws_flat(p_switch, commands, rng)
+    flat, starts = toggle_draws_flat(p_switch, commands, rng)
     return [flat[starts[t]:starts[t + 1]] for t in range(len(starts) - 1)]
 
 
-def _toggle_draws_flat(p_switch: float, commands, rng):
+def toggle_draws_flat(p_switch: float, commands, rng):
     """:func:`toggle_draws` as one array and the (T+1,) offsets of each step's uniforms in it."""
     from walker.model import toggle_uniforms
 
@@ -219,7 +219,7 @@ def simulate_commands(commands, geometry=None, params=None, seed=None):
     bad = (commands < 0) | (commands > full)
     if bad.any():
         raise WalkerInputError(f"command {int(commands[bad][0])} is not a set of legs 1..{w.n_cirri}")
-    draws, starts = _toggle_draws_flat(w.params.p_switch, commands, w.rng)
+    draws, starts = toggle_draws_flat(w.params.p_switch, commands, w.rng)
     out = np.empty((len(commands) + 1, w.state.shape[0]))
     physics.walk_commands(w.state, commands, draws, starts, w.prm, out)
     return out

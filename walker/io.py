@@ -10,11 +10,12 @@ belongs to the application: :mod:`gait_search.results`.
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import tempfile
 from contextlib import contextmanager
-from io import BytesIO
+from io import BytesIO, StringIO
 from pathlib import Path
 
 import numpy as np
@@ -95,6 +96,13 @@ def write_text(path: str | Path, text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
+
+
+def csv_text(rows) -> str:
+    """``rows`` (each an iterable of cells) as CSV text, each line ended by ``\\n`` (the project's tables)."""
+    buf = StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(rows)
+    return buf.getvalue()
 
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")

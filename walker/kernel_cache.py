@@ -41,8 +41,8 @@ Compile time follows from two habits of numba that the kernels work around: a ke
 literal (``0``, ``True``, a module constant) compiles once for the literal and again for the type it
 settles to, so kernels pass ``np.int64(0)`` or a run-time flag (``walker mcts`` once compiled
 ``step_command_inplace`` four times) and take no global arrays; and numba drops a branch on ``arg is
-None`` before typing it, so a variant a run does not need is kept out by a ``None`` argument (the
-MCTS loop's sampled children and chance nodes: :func:`gait_search.mcts.modes.general_loop`).
+None`` before typing it, so a variant a run does not need is kept out by a ``None`` argument (sampled
+children and chance nodes: ``gait_search.mcts.modes.general_loop``, ``children.sampling_children``).
 
 >>> from walker import kernel_cache
 >>> kernel_cache.cache_dir().name == "walker-" + kernel_cache.source_digest()

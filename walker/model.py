@@ -194,13 +194,12 @@ def simulate(legs, geometry: Geometry | None = None, params: WalkerParams | None
     No gait rules are applied here: the simulator executes any command (rules belong to planners
     and the environment). ``seed`` drives failed toggles when ``params.p_switch < 1``.
     """
-    from walker.commands import commands_from_legs, toggle_draws
+    from walker.commands import commands_from_legs, toggle_draws_flat
 
     w = Walker(geometry, params, seed)
     legs = _check_legs(legs, w.n_cirri)
     T = legs.shape[0]
-    draws = toggle_draws(w.params.p_switch, commands_from_legs(legs, w.n_cirri), w.rng)  # one per step
-    us = np.concatenate(draws) if T else np.zeros(0)
+    us = toggle_draws_flat(w.params.p_switch, commands_from_legs(legs, w.n_cirri), w.rng)[0]  # one per step
     xyt = np.empty((T + 1, HEADER))  # x, y, theta: the state's header
     modes = np.empty((T + 1, w.n_cirri), dtype=np.uint8)
     # The fast path of a one-leg gait: physics.rollout_inplace steps with step_inplace, which is

@@ -133,7 +133,6 @@ def train_dqn_command(
     Ctrl-C checkpoints and writes everything so far; --resume DIR continues. --tensorboard DIR logs
     charts/episodic_return, charts/SPS, losses/td_loss, losses/q_values and eval/distance.
     """
-    from walker.errors import WalkerInputError
     from gait_search.cli.common import check_seed
     from gait_search.results import prepare_out_dir
 
@@ -152,8 +151,7 @@ def train_dqn_command(
     board_dir = _tensorboard_dir(Path(tensorboard)) if tensorboard is not None else None
     if resume is not None:
         ckpt = Path(resume) / "checkpoint.pt"
-        if not ckpt.is_file():
-            raise WalkerInputError(f"--resume {resume}: no checkpoint.pt there")
+        _check(ckpt.is_file(), f"--resume {resume}: no checkpoint.pt there")
         target = Path(out) if out is not None else Path(resume)
         same = target.resolve() == Path(resume).resolve()
         out_dir = prepare_out_dir(target, "", overwrite or same)

@@ -27,11 +27,7 @@ SchedulerOption = Annotated[Optional[str], typer.Option(
 def _parse_sets(items, what: str = "--set") -> dict:
     from gait_search.sweep import parse_assignment
 
-    out = {}
-    for item in items or []:
-        name, value = parse_assignment(item, what)
-        out[name] = value
-    return out
+    return dict(parse_assignment(item, what) for item in items or [])
 
 
 

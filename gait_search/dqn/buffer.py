@@ -61,15 +61,9 @@ class ReplayBuffer:
         self.size = int(min(self.size + b, self.capacity))
         return idx
 
-    def sample(self, rng: np.random.Generator, batch_size: int) -> tuple[np.ndarray, ...]:
-        """``batch_size`` transitions drawn uniformly (with replacement) from what is stored."""
-        idx = rng.integers(0, self.size, batch_size)
-        return (self.obs[idx], self.action[idx], self.reward[idx], self.terminal[idx], self.next_obs[idx],
-                self.next_mask[idx])
-
     def sample_n_step(self, rng: np.random.Generator, batch_size: int, n: int, gamma: float) -> tuple[np.ndarray, ...]:
-        """Like :meth:`sample`, with n-step returns: ``(obs, action, return, terminal, next_obs,
-        next_mask, discount)`` where ``return`` is the discounted sum of up to ``n`` raw rewards
+        """``batch_size`` transitions drawn uniformly (with replacement), with n-step returns:
+        ``(obs, action, return, terminal, next_obs, next_mask, discount)`` where ``return`` is the discounted sum of up to ``n`` raw rewards
         of the episode, the last three belong to the state the chain stopped at, and ``discount``
         is ``gamma ** steps`` (the chain stops early at an episode's end or the newest transition).
         """

@@ -3,8 +3,6 @@ TensorBoard scalars (:class:`TensorBoardLog`)."""
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from pathlib import Path
 
@@ -21,12 +19,7 @@ def _cell(v) -> str:
 
 
 def write_training_csv(history: list[dict], path: str | Path) -> Path:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(CSV_COLUMNS)
-    for row in history:
-        w.writerow([_cell(row[c]) for c in CSV_COLUMNS])
-    return wio.write_text(path, buf.getvalue())
+    return wio.write_text(path, wio.csv_text([CSV_COLUMNS] + [[_cell(row[c]) for c in CSV_COLUMNS] for row in history]))
 
 
 class TensorBoardLog:

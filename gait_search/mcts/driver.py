@@ -11,7 +11,7 @@ steps per kernel call, time budgets one part at a time with the clock between. T
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, replace
+from dataclasses import asdict
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from walker.errors import WalkerInputError
 from walker.layout import observation_size
 from walker.rules import binomial_table, command_count
 from gait_search.configs import MCTSConfig
-from gait_search.domain import NO_COMMAND, NO_LEGAL_COMMAND, Problem, domain_execute
+from gait_search.domain import NO_COMMAND, NO_LEGAL_COMMAND, Problem
 from gait_search.mcts.incumbent import Incumbent, incumbent_arrays
 from gait_search.mcts.modes import BACKUP_CODES, BACKUP_MAX, FINAL_CODES, LEAF_CODES, general_loop
 from gait_search.mcts.search import Scratch, Settings, simulate

@@ -169,49 +169,6 @@ def candidate_order(tree, root, gamma, use_max):
     return np.argsort(-window, kind="mergesort"), window
 
 
-@njit(cache=True)
-def fortify(tree, root, prm, first, stop, cfg, rng, sc, incumbent, incumbent_return, work, path, states, gains,
-            work_states, work_gains, played):
-    """Offer the candidates ranked ``first .. stop - 1`` among the root children (by backed-up value)
-    against the incumbent ``incumbent[step[root]:]`` worth ``incumbent_return``: each child's best
-    stored path and each of its prefixes, greedily completed (a prefix of length 1 is Bertsekas'
-    one-step rollout of the greedy policy; the whole path is what the window search found). The
-    best replaces the incumbent (and its rings ``states``, ``gains``) in place if it is better;
-    ``work``, ``path`` and the ``work_`` rings are scratch; ``played[0]`` counts the commands completed. Returns ``(new incumbent return, whether a
-    candidate replaced it, whether the ranks ran out before ``stop``)``.
-    """
-    t0 = tree.step[root]
-    end = window_end(t0, cfg.horizon)
-    order, window = candidate_order(tree, root, cfg.gamma, cfg.use_max)
-    best = incumbent_return
-    replaced = False
-    rows = gains.shape[0]
-    for i in range(first, min(stop, order.shape[0])):
-        j = order[i]
-        if window[j] == -np.inf:
-            return best, replaced, True
-        depth = 0
-        node = tree.children[root, j]
-        while node >= 0:
-            path[depth] = tree.action[node]
-            depth += 1
-            node = best_child(tree, node, cfg.gamma, cfg.use_max)
-        for d in range(depth, 0, -1):  # the whole path, then each shorter prefix: less window-exploiting
-            for k in range(d):
-                work[t0 + k] = path[k]
-            value = complete_plan(tree.states[root], t0, tree.action[root], work, d, prm, cfg, rng, sc, work_states,
-                                  work_gains, played)
-            if value > best + IMPROVEMENT:
-                best = value
-                replaced = True
-                for t in range(t0, end):
-                    incumbent[t] = work[t]
-                    copy_state(states[t % rows], work_states[t % rows])
-                    gains[t % rows] = work_gains[t % rows]
-                copy_state(states[end % rows], work_states[end % rows])
-    return best, replaced, stop >= order.shape[0]
-
-
 # the incumbent's bookkeeping, kept in :attr:`IncumbentArrays.meta` so that kernels update it in place
 START, END, PREVIOUS, IMPROVEMENTS, REPLAYS, SHIFTS = range(6)
 
@@ -281,11 +238,44 @@ def reevaluate(inc, state, t, previous_command, model, cfg, rng, sc):
 
 @njit(cache=True)
 def offer(inc, tree, first, stop, model, cfg, rng, sc):
-    """Let the root children ranked ``first .. stop - 1`` challenge the incumbent (:func:`fortify`);
-    returns whether the ranks ran out before ``stop``."""
-    value, replaced, exhausted = fortify(tree, 0, model, first, stop, cfg, rng, sc, inc.plan, inc.value[0], inc.work,
-                                         inc.path, inc.states, inc.gains, inc.work_states, inc.work_gains, inc.played)
-    inc.value[0] = value
+    """Offer the candidates ranked ``first .. stop - 1`` among the root children (by backed-up value)
+    against the incumbent: each child's best stored path and each of its prefixes, greedily
+    completed (a prefix of length 1 is Bertsekas' one-step rollout of the greedy policy; the whole
+    path is what the window search found). The best replaces the incumbent (plan, states, gains)
+    in place if it is better; its ``work``, ``path`` and ``work_`` rings are scratch, ``played``
+    counts the commands completed. Returns whether the ranks ran out before ``stop``."""
+    t0 = tree.step[0]
+    end = window_end(t0, cfg.horizon)
+    order, window = candidate_order(tree, 0, cfg.gamma, cfg.use_max)
+    best = inc.value[0]
+    replaced = False
+    exhausted = stop >= order.shape[0]
+    rows = inc.gains.shape[0]
+    for i in range(first, min(stop, order.shape[0])):
+        j = order[i]
+        if window[j] == -np.inf:
+            exhausted = True
+            break
+        depth = 0
+        node = tree.children[0, j]
+        while node >= 0:
+            inc.path[depth] = tree.action[node]
+            depth += 1
+            node = best_child(tree, node, cfg.gamma, cfg.use_max)
+        for d in range(depth, 0, -1):  # the whole path, then each shorter prefix: less window-exploiting
+            for k in range(d):
+                inc.work[t0 + k] = inc.path[k]
+            value = complete_plan(tree.states[0], t0, tree.action[0], inc.work, d, model, cfg, rng, sc,
+                                  inc.work_states, inc.work_gains, inc.played)
+            if value > best + IMPROVEMENT:
+                best = value
+                replaced = True
+                for t in range(t0, end):
+                    inc.plan[t] = inc.work[t]
+                    copy_state(inc.states[t % rows], inc.work_states[t % rows])
+                    inc.gains[t % rows] = inc.work_gains[t % rows]
+                copy_state(inc.states[end % rows], inc.work_states[end % rows])
+    inc.value[0] = best
     inc.meta[IMPROVEMENTS] += replaced
     return exhausted
 

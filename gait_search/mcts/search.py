@@ -69,11 +69,6 @@ class Scratch(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def is_listed(tree, node):
-    return tree.n_legal[node] <= ENUMERATE_MAX_CHILDREN
-
-
-@njit(cache=True, inline="always")
 def open_node(tree, node, prm, cfg, rng, sc):
     """Look at the legal set of ``node``: list it into its slots, or prepare its proposal."""
     count = legal_children(tree.states[node], tree.action[node], cfg.min_attached, cfg.no_repeat, cfg.max_legs,
@@ -94,12 +89,6 @@ def list_slots(children, n_children, n_open, node, count):
         children[node, j] = UNEXPANDED
     n_children[node] = count
     n_open[node] = count
-
-
-@njit(cache=True, inline="always")
-def is_terminal(tree, node, limit):
-    """No simulation goes below ``node``: the depth limit (or horizon) is reached, or nothing is legal."""
-    return tree.step[node] >= limit or tree.n_legal[node] == 0
 
 
 @njit(cache=True, inline="always")
@@ -202,7 +191,7 @@ def untried_slot(children, n_open, n_children, node, rng):
 def expand(tree, node, idx, prm, cfg, rng, sc):
     """Add row ``idx`` as a new child of ``node`` and return it, or ``UNEXPANDED`` when a sampling
     node's proposal repeated a child (nothing added)."""
-    if is_listed(tree, node):
+    if tree.n_legal[node] <= ENUMERATE_MAX_CHILDREN:  # a listing node
         j = untried_slot(tree.children, tree.n_open, tree.n_children, node, rng)
         return add_child(tree, node, j, tree.commands[node, j], idx, prm, rng, sc)
     s = tree.states[node]

@@ -96,18 +96,14 @@ def slots_per_node(n: int, max_legs: int, allow_empty: bool) -> int:
     return min(command_count(n, max_legs, allow_empty), max(ENUMERATE_MAX_CHILDREN, SAMPLED_CHILDREN))
 
 
-def empty_tree(capacity: int, state_size: int, n: int, width: int) -> Tree:
-    """Arrays for ``capacity`` nodes of ``width`` slots (only rows below the node count are ever read)."""
+def new_tree(s0, step0: int, capacity: int, n: int, width: int, previous_command: int) -> Tree:
+    """A tree of ``capacity`` nodes of ``width`` slots holding only a root at state ``s0`` after
+    ``step0`` commands (not opened yet; only rows below the node count are ever read)."""
     ints = [np.zeros(capacity, np.int64) for _ in range(7)]
     floats = [np.zeros(capacity) for _ in range(3)]
     chance = [np.zeros(capacity, np.int64), np.zeros(capacity, np.int64), np.zeros(capacity)]
-    return Tree(*ints, *floats, *chance, np.empty((capacity, state_size)), np.empty((capacity, n)),
+    tree = Tree(*ints, *floats, *chance, np.empty((capacity, s0.shape[0])), np.empty((capacity, n)),
                 np.empty((capacity, width), np.int64), np.empty((capacity, width), np.int64))
-
-
-def new_tree(s0, step0: int, capacity: int, n: int, width: int, previous_command: int) -> Tree:
-    """A tree holding only a root at state ``s0`` after ``step0`` commands (not opened yet)."""
-    tree = empty_tree(capacity, s0.shape[0], n, width)
     tree.states[0] = s0
     init_node(tree, 0, NO_NODE, previous_command, step0, 0.0, 0)
     return tree

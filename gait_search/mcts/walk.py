@@ -15,7 +15,6 @@ that driver calls the same kernels one by one.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from walker.rules import toggle_draw_count

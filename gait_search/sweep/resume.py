@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import io as _io
 from pathlib import Path
 
 from walker.errors import WalkerInputError
+from walker.io import csv_text
 
 RESULT_COLUMNS = ("seed", "distance_x", "search_seconds")
 ROW_CHECK = "row_check"
@@ -85,18 +85,11 @@ def _fields(header: list[str], row: dict) -> list[str]:
 
 
 def _csv_text(header: list[str], rows: list[dict]) -> str:
-    buf = _io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for r in rows:
-        w.writerow(_fields(header, r))
-    return buf.getvalue()
+    return csv_text([header] + [_fields(header, r) for r in rows])
 
 
 def _row_line(header: list[str], row: dict) -> str:
-    buf = _io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(_fields(header, row))
-    return buf.getvalue()
+    return csv_text([_fields(header, row)])
 
 
 def _diff(old: list[str], new: list[str]) -> str:

@@ -68,8 +68,7 @@ def mask_into(gait_state, n, previous_command, min_attached, no_repeat, max_legs
         b = rules.leg_bit(n, i)
         ok = (allowed & b) != 0 and (can_attach if gait_state & b else can_release)
         out[i] = 1 if ok else 0
-    empty = rules.command_legal(gait_state, n, np.int64(0), previous_command, min_attached, no_repeat, max_legs,
-                                allow_empty)
+    empty = rules.sizes_legal(0, 0, attached, min_attached, max_legs, allow_empty)  # the empty command's legality
     if out.shape[0] > n:
         out[n] = 1 if empty else 0
     return empty or can_release or can_attach
