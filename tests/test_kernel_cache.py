@@ -144,6 +144,28 @@ def test_compile_notice_only_while_the_cache_of_these_sources_is_empty(tmp_path)
     assert done.stderr.count("compiling the simulation kernels") == 1 and done.stderr.count("\n") == 1
 
 
+def test_the_compile_estimate_is_the_same_commands_last_compile(tmp_path):
+    code = ("import os, time; from walker import kernel_cache as k\n"
+            "root = k.cache_root(); old = root / (k.PREFIX + '0' * k.DIGEST_LENGTH); old.mkdir(parents=True)\n"
+            "print(k.compile_estimate('mcts'))  # nothing recorded: the default\n"
+            "(old / k.COMPILE_SECONDS_FILE).write_text('41.7\\n')  # an old record, of no command\n"
+            "os.utime(old / k.COMPILE_SECONDS_FILE, (1, 1))\n"
+            "print(k.compile_estimate('mcts'))\n"
+            "k.cache_dir().mkdir(parents=True, exist_ok=True); k.announce_compiles(print, key='greedy')\n"
+            "k._notice['seconds'] = 14.46; k._record_compile_seconds()\n"
+            "k.announce_compiles(print, key='mcts'); k._notice['seconds'] = 40.0; k._record_compile_seconds()\n"
+            "k.announce_compiles(print, key='greedy'); k._notice['seconds'] = 3.0; k._record_compile_seconds()\n"
+            "print(k.compile_estimate('greedy'), k.compile_estimate('mcts'), k.compile_estimate('render'))\n"
+            "print(sorted(os.listdir(k.cache_dir())))\n")
+    done = run_python(code, env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[:2] == [str(kernel_cache.DEFAULT_COMPILE_SECONDS), "42"]
+    # each command its own (a compile under 5 s is not recorded), another the newest record's longest
+    assert lines[2].split() == ["14", "40", "40"]
+    assert lines[3] == repr([kernel_cache.COMPILE_SECONDS_FILE])  # no temporary file left beside it
+
+
 # -- the proof: an edited helper changes its callers' results, an unedited rerun loads from the cache ---------
 
 RUN = ("import numpy as np, walker\n"

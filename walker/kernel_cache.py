@@ -220,11 +220,11 @@ def is_warm() -> bool:
 
 # -- saying that the first run compiles --------------------------------------------------------------
 
-COMPILE_SECONDS_FILE = "compile_seconds.txt"  # in a digest folder: how long the runs that filled it compiled
+COMPILE_SECONDS_FILE = "compile_seconds.txt"  # in a digest folder: "<command> <seconds>", how long each compiled
 DEFAULT_COMPILE_SECONDS = 90  # the estimate before any run on this machine measured one (walker mcts: 70-100 s)
 COMPILE_LOCK_FILE = "compile.lock"  # in a digest folder: held while a process loads or compiles a kernel
 _notice = {"say": None, "done": False, "seconds": 0.0, "depth": 0, "started": 0.0, "watching": False,
-           "wait": None, "waited": False}
+           "wait": None, "waited": False, "key": ""}
 _cache_lock = {"lock": None, "pid": 0, "depth": 0, "guard": threading.Lock()}  # lock None: not yet; False: read-only
 QUIET_WAIT_S = 0.5  # a wait this short (another process loading a kernel) is not worth a line
 SCIPY_BLAS = "scipy.linalg.cython_blas"  # what numba imports at its first kernel load, where SciPy is installed
@@ -232,20 +232,29 @@ NUMBA_BLAS_CHECK = "numba.np.arraymath"  # the numba module that imports it, onc
 _blas = {"skip": False, "hidden": False}
 
 
-def compile_estimate() -> int:
-    """Seconds the kernels took to compile on this machine, as the last measured run recorded them
-    (in any digest folder of the cache root), or :data:`DEFAULT_COMPILE_SECONDS`."""
-    best = None
+def _compile_records(folder: Path) -> dict[str, float]:
+    """A digest folder's :data:`COMPILE_SECONDS_FILE`: seconds by command (``""``: a record without one)."""
+    records = {}
+    for line in (folder / COMPILE_SECONDS_FILE).read_text().splitlines():
+        *key, seconds = line.split()
+        records[" ".join(key)] = float(seconds)
+    return records
+
+
+def compile_estimate(key: str = "") -> int:
+    """Seconds the kernels took to compile on this machine for the command ``key``, as the newest
+    digest folder of the cache root that recorded that command holds them; else the longest compile
+    the newest record holds; else :data:`DEFAULT_COMPILE_SECONDS`."""
     try:
-        for entry in os.scandir(cache_root()):
-            record = Path(entry.path) / COMPILE_SECONDS_FILE
-            if entry.is_dir() and _FOLDER.fullmatch(entry.name) and record.is_file():
-                used = record.stat().st_mtime
-                if best is None or used > best[0]:
-                    best = (used, record)
-        if best is not None:
-            return max(1, round(float(best[1].read_text().split()[0])))
-    except (OSError, ValueError, IndexError):
+        folders = [Path(e.path) for e in os.scandir(cache_root())
+                   if e.is_dir() and _FOLDER.fullmatch(e.name) and (Path(e.path) / COMPILE_SECONDS_FILE).is_file()]
+        folders.sort(key=lambda f: (f / COMPILE_SECONDS_FILE).stat().st_mtime, reverse=True)
+        records = [_compile_records(f) for f in folders]
+        same = next((r[key] for r in records if key in r), None)
+        seconds = same if same is not None else max(records[0].values()) if records and records[0] else None
+        if seconds is not None:
+            return max(1, round(seconds))
+    except (OSError, ValueError):
         pass
     return DEFAULT_COMPILE_SECONDS
 
@@ -255,14 +264,15 @@ def mark_announced() -> None:
     _notice["done"] = True
 
 
-def announce_compiles(say, wait=None) -> None:
+def announce_compiles(say, wait=None, key: str = "") -> None:
     """Call ``say(estimate_seconds)`` once, just before numba compiles the first kernel of this process
-    (a cache miss: loading cached kernels says nothing), and record how long this process compiled;
+    (a cache miss: loading cached kernels says nothing), and record how long this process compiled
+    under ``key`` (the command: each command's estimate is its own last compile, :func:`compile_estimate`);
     call ``wait()`` once, when this process first waits for another one's hold on the cache. The
     listeners that call them are in place once a kernel module is imported (:func:`watch_numba`); a
     command that never touches a kernel pays nothing for them.
     """
-    _notice["say"], _notice["wait"] = say, wait
+    _notice["say"], _notice["wait"], _notice["key"] = say, wait, " ".join(key.split())
 
 
 def skip_scipy_blas() -> None:
@@ -290,7 +300,7 @@ def watch_numba() -> None:
                 _notice["started"] = time.perf_counter()
                 if not _notice["done"] and _notice["say"] is not None:
                     _notice["done"] = True
-                    _notice["say"](compile_estimate())
+                    _notice["say"](compile_estimate(_notice["key"]))
             _notice["depth"] += 1
 
         def on_end(self, e):
@@ -352,6 +362,11 @@ def _record_compile_seconds() -> None:
     """Keep this process's compile time (a long one only: a kernel or two say little) for the next estimate."""
     if _notice["seconds"] >= 5.0:
         try:
-            (cache_dir() / COMPILE_SECONDS_FILE).write_text(f"{_notice['seconds']:.1f}\n")
-        except OSError:
+            folder = cache_dir()
+            records = _compile_records(folder) if (folder / COMPILE_SECONDS_FILE).is_file() else {}
+            records[_notice["key"]] = _notice["seconds"]
+            tmp = folder / f".{COMPILE_SECONDS_FILE}.{os.getpid()}"  # whole or not at all: another run reads it
+            tmp.write_text("".join(f"{k} {v:.1f}\n".lstrip() for k, v in records.items()))
+            os.replace(tmp, folder / COMPILE_SECONDS_FILE)
+        except (OSError, ValueError):
             pass

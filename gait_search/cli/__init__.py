@@ -120,7 +120,8 @@ def _run(argv) -> int:
 
     from gait_search.cli.progress import announce_compiles
 
-    announce_compiles()  # one line before a cold cache's first compile, in every command
+    args = sys.argv[1:] if argv is None else list(argv)
+    announce_compiles(next((a for a in args if not a.startswith("-")), ""))  # one line before a first compile
     kernel_cache.skip_scipy_blas()  # this process runs walker's kernels only, and none calls BLAS
     _hide_flag_metavars()
     try:

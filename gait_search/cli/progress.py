@@ -60,16 +60,18 @@ def compile_notice(what: str = "the simulation kernels", seconds: str = "10-15 s
     return True
 
 
-def announce_compiles() -> None:
+def announce_compiles(command: str = "") -> None:
     """From now on, the first kernel compile of this process (a cold cache: after an install or an edit of
-    the kernels) is preceded by one line on stderr (:func:`walker.kernel_cache.announce_compiles`)."""
+    the kernels) is preceded by one line on stderr (:func:`walker.kernel_cache.announce_compiles`), its
+    estimate the last compile of the same ``command``."""
     from walker import kernel_cache
 
     kernel_cache.announce_compiles(
         lambda seconds: print(f"walker: compiling the kernels, once for this version of the code, about {seconds} s...",
                               file=sys.stderr, flush=True),
         wait=lambda: print("walker: waiting for another walker process to finish compiling into the kernel cache...",
-                           file=sys.stderr, flush=True))
+                           file=sys.stderr, flush=True),
+        key=command)
 
 
 def window_notice(frames, n_frames: int) -> bool:
