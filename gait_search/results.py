@@ -313,7 +313,7 @@ def _write_plan_files(plan: Plan, out: Path, final: Path, animation: bool, fps: 
                       pictures=None):
     traj = plan.trajectory
     record = plan_record(plan, beam_best)
-    joint = None if plan_one_leg(plan) is not None else plan_commands(plan)  # None: the one-leg files
+    joint = None if "legs" in record else plan_commands(plan)  # None: the one-leg files (plan_record's rule)
     planned = ["result.json", "sequence.txt", "coordinates.csv", "analysis.json", "trajectory.png",
                "gait_diagram.png"] + (["animation.gif"] if animation else [])
     paths: dict[str, Path] = {}

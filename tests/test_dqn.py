@@ -437,7 +437,7 @@ def test_every_option_is_honoured_at_every_cap_and_the_folder_names_the_real_epi
     assert (run / "training.csv").read_text().count("\n") == 201
     from gait_search.dqn.config import head_name
 
-    branching, flat = head_name(GaitRules(max_legs=14)), head_name(GaitRules())
+    branching, flat = head_name(14, GaitRules(max_legs=14)), head_name(14, GaitRules())
     assert (flat, branching) == ("flat", "branching")
     assert DQNConfig.for_head(branching).hidden == (256, 256) and DQNConfig.for_head(flat) == DQNConfig()
     assert DQNConfig.for_head(branching, episodes=500, hidden=(128, 128)).episodes == 500

@@ -157,9 +157,7 @@ def test_the_compile_estimate_is_the_same_commands_last_compile(tmp_path):
             "k.announce_compiles(print, key='greedy'); k._notice['seconds'] = 3.0; k._record_compile_seconds()\n"
             "print(k.compile_estimate('greedy'), k.compile_estimate('mcts'), k.compile_estimate('render'))\n"
             "print(sorted(os.listdir(k.cache_dir())))\n")
-    done = run_python(code, env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})
-    assert done.returncode == 0, done.stderr
-    lines = done.stdout.splitlines()
+    lines = _python(code, tmp_path)
     assert lines[:2] == [str(kernel_cache.DEFAULT_COMPILE_SECONDS), "42"]
     # each command its own (a compile under 5 s is not recorded), another the newest record's longest
     assert lines[2].split() == ["14", "40", "40"]
@@ -398,8 +396,6 @@ def test_a_beam_compiled_against_cached_parallel_children_runs_from_the_cache(tm
     # segfaulted (rc -11) until the beam started them itself (children.launch_threads)
     from test_joint import SAMPLED_CHILDREN_RUN
 
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    assert run_python(SAMPLED_CHILDREN_RUN, env=env).returncode == 0  # the parallel callee cached alone
-    runs = [run_python(BEAM_RUN, env=env) for _ in range(2)]  # the beam compiled against it, then loaded
-    assert [r.returncode for r in runs] == [0, 0], runs[-1].stderr[-2000:]
-    assert runs[0].stdout == runs[1].stdout
+    _python(SAMPLED_CHILDREN_RUN, tmp_path)  # the parallel callee cached alone
+    compiled, loaded = (_python(BEAM_RUN, tmp_path) for _ in range(2))  # the beam compiled against it, then loaded
+    assert compiled == loaded

@@ -94,9 +94,9 @@ class GaitRules:
     @property
     def one_leg(self) -> bool:
         """One leg per command (``max_legs == 1``, the study's problem): the one test of the cap. What
-        follows from it is a choice made here (:attr:`empty_by_default`) or where the cap shapes an
-        interface: the env's action space (``walker.env.core.action_space_for``), the DQN's head and
-        the beam's default width (``gait_search``)."""
+        follows from it is a default made here (:attr:`empty_by_default`), the env's action space
+        (``walker.env.core.action_space_for``, which the DQN's head follows) and the beam's default
+        width (``gait_search.configs.BeamConfig``)."""
         return self.max_legs == 1
 
     @property

@@ -361,12 +361,13 @@ def _hold_cache() -> None:
 def _record_compile_seconds() -> None:
     """Keep this process's compile time (a long one only: a kernel or two say little) for the next estimate."""
     if _notice["seconds"] >= 5.0:
+        from walker.errors import WalkerFault
+        from walker.io import write_text  # whole or not at all: another run may be reading it
+
         try:
             folder = cache_dir()
             records = _compile_records(folder) if (folder / COMPILE_SECONDS_FILE).is_file() else {}
             records[_notice["key"]] = _notice["seconds"]
-            tmp = folder / f".{COMPILE_SECONDS_FILE}.{os.getpid()}"  # whole or not at all: another run reads it
-            tmp.write_text("".join(f"{k} {v:.1f}\n".lstrip() for k, v in records.items()))
-            os.replace(tmp, folder / COMPILE_SECONDS_FILE)
-        except (OSError, ValueError):
+            write_text(folder / COMPILE_SECONDS_FILE, "".join(f"{k} {v:.1f}\n".lstrip() for k, v in records.items()))
+        except (OSError, ValueError, WalkerFault):
             pass

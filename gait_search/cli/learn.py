@@ -141,12 +141,12 @@ def train_dqn_command(
     given = {"episodes": episodes, "max_steps": max_steps, "eval_every": eval_every,
              "hidden": None if hidden is None else _hidden(hidden), "epsilon_decay_episodes": epsilon_decay_episodes}
     config = DQNConfig.for_head(  # checks every option, also with --resume (where the checkpoint's are used)
-        head_name(rules), **{k: v for k, v in given.items() if v is not None}, gamma=gamma, learning_rate=lr,
-        learning_rate_end=lr_end, batch_size=batch_size, buffer_size=buffer_size, learning_starts=learning_starts,
-        train_every=train_every, n_step=n_step, target_update=target_update, tau=tau, double=double,
-        reward_scale=reward_scale, epsilon_start=epsilon_start, epsilon_end=epsilon_end, n_envs=n_envs,
-        random_start=random_start, random_heading=random_heading, noop=noop, masked=masked, penalty=penalty,
-        eval_steps=eval_steps, checkpoint_every=checkpoint_every, threads=threads)
+        head_name(geometry.n_cirri, rules), **{k: v for k, v in given.items() if v is not None}, gamma=gamma,
+        learning_rate=lr, learning_rate_end=lr_end, batch_size=batch_size, buffer_size=buffer_size,
+        learning_starts=learning_starts, train_every=train_every, n_step=n_step, target_update=target_update,
+        tau=tau, double=double, reward_scale=reward_scale, epsilon_start=epsilon_start, epsilon_end=epsilon_end,
+        n_envs=n_envs, random_start=random_start, random_heading=random_heading, noop=noop, masked=masked,
+        penalty=penalty, eval_steps=eval_steps, checkpoint_every=checkpoint_every, threads=threads)
 
     board_dir = _tensorboard_dir(Path(tensorboard)) if tensorboard is not None else None
     if resume is not None:

@@ -2,8 +2,9 @@
 
 The same settings train both heads (:mod:`gait_search.dqn.heads`); five of them have other
 defaults for the branching head, :data:`HEAD_DEFAULTS`, which :meth:`DQNConfig.for_head` applies
-under whatever is given explicitly. :func:`head_name` is the one place where the learner looks at
-the leg cap: it names the head that learns commands under ``rules``.
+under whatever is given explicitly. :func:`head_name` names the head from the env's action space
+(:func:`walker.env.core.action_space_for`, the one place that reads the leg cap), so the learner never
+reads the cap itself.
 
 Every field is made with :func:`gait_search.setting_fields.setting`; its help text is the ``--help`` of
 the ``walker train-dqn`` option of the same name (``learning_rate`` is ``--lr``), and
@@ -39,10 +40,14 @@ HEAD_DEFAULTS = {FLAT_HEAD: {},
                                   "hidden": (256, 256)}}
 
 
-def head_name(rules) -> str:
-    """The head that learns commands under ``rules``: flat Q over the one-leg commands, or one
-    branch per leg when a command may hold several."""
-    return FLAT_HEAD if rules.one_leg else BRANCHING_HEAD
+def head_name(n_cirri: int, rules) -> str:
+    """The head that learns the commands of the env's action space under ``rules``: flat Q over a
+    ``Discrete`` space (one leg per command), or one branch per leg over a set of legs."""
+    from gymnasium import spaces
+
+    from walker.env.core import action_space_for
+
+    return FLAT_HEAD if isinstance(action_space_for(n_cirri, rules).space, spaces.Discrete) else BRANCHING_HEAD
 
 
 @dataclass(frozen=True)

@@ -152,6 +152,6 @@ def toggle_advantages(q: torch.Tensor) -> np.ndarray:
 def head_for(rules, n_cirri: int, n_actions: int, masked: bool) -> FlatHead | BranchingHead:
     """The head :func:`~gait_search.dqn.config.head_name` names for ``rules``. ``n_actions``: the
     flat head's outputs (the env's ``Discrete`` size)."""
-    if head_name(rules) == FlatHead.name:
+    if head_name(n_cirri, rules) == FlatHead.name:
         return FlatHead(n_cirri, n_actions, rules, masked)
     return BranchingHead(n_cirri, rules, masked)
